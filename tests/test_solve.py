@@ -321,3 +321,49 @@ def test_cluttered_real_frame_solves() -> None:
     v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
     v = Rotation.from_quat(res.quaternion_xyzw).inv().apply([0.0, 0.0, 1.0])
     assert math.atan2(np.linalg.norm(np.cross(v, v_ref)), float(np.dot(v, v_ref))) < 30 * ARCSEC
+
+
+def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``startrack solve IMAGE --overlay --wcs`` on a simulated default-camera frame: the solution is the truth's,
+    the overlay is a PNG of the frame's size with a lime circle drawn around every identified star, the WCS file
+    maps each identified star's pixel to its catalog direction, and neither output is overwritten on a rerun."""
+    from astropy.io import fits
+    from astropy.wcs import WCS
+    from PIL import Image
+
+    img = tmp_path / "frame.fits"
+    assert cli_main(["simulate", "--random", "--seed", "11", "-o", str(img)]) == 0
+    truth = json.loads((tmp_path / "frame.fits.truth.json").read_text())
+    q_true = np.asarray(truth["attitude"]["cam_from_icrs_xyzw"])
+    capsys.readouterr()
+    ov, wcs_file = tmp_path / "overlay.png", tmp_path / "frame.wcs.fits"
+    assert cli_main(["solve", str(img), "--json", "--overlay", str(ov), "--wcs", str(wcs_file)]) == 0
+    d = json.loads(capsys.readouterr().out)[0]
+    assert d["status"] == "solved" and len(d["matches"]) >= 10
+    assert boresight_error_rad(np.asarray(d["quaternion_xyzw"]), q_true) < math.radians(10 / 3600)
+    assert d["fov_x_sigma_deg"] > 0 and abs(d["fov_x_deg"] - 16.03) < 5 * d["fov_x_sigma_deg"] + 0.01
+
+    png = np.asarray(Image.open(ov).convert("RGB")).astype(int)
+    assert png.shape[:2] == (1024, 1024)
+    lime = (png[..., 1] > 200) & (png[..., 0] < 80) & (png[..., 2] < 80)
+    for m in d["matches"]:
+        # The circle has an 8 px radius: lime pixels in a ring around the star, none needed at its centre.
+        x, y = int(m["x_px"]), int(m["y_px"])
+        ring = lime[max(y - 11, 0): y + 12, max(x - 11, 0): x + 12]
+        assert ring.sum() >= 10, f"no circle around HIP {m['hip']}"
+
+    w = WCS(fits.getheader(wcs_file))
+    cat = load_catalog()
+    hip_index = {int(h): i for i, h in enumerate(np.asarray(cat.hip))}
+    v = np.asarray(cat.v_icrs).reshape(-1, 3)
+    for m in d["matches"][:10]:
+        # FITS pixels are 1-based at pixel centres: ours (0.5, 0.5) is FITS (1, 1).
+        sky = w.all_pix2world([[m["x_px"] + 0.5, m["y_px"] + 0.5]], 1)[0]
+        ra, dec = np.radians(sky)
+        u = np.array([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)])
+        c = v[hip_index[m["hip"]]]
+        assert math.degrees(math.atan2(np.linalg.norm(np.cross(u, c)), u @ c)) * 3600 < 10.0
+
+    before = ov.read_bytes()
+    assert cli_main(["solve", str(img), "--overlay", str(ov)]) == 2
+    assert "not overwritten" in capsys.readouterr().err and ov.read_bytes() == before

@@ -40,6 +40,8 @@ INDEX_FORMAT_VERSION = 1
 MIN_DETECTIONS = 8
 #: Cell of the local background of that retry, pixels.
 LOCAL_BACKGROUND_CELL_PX = 32
+#: Brightest detections :func:`solve_image` passes to the solver (patterns use its 30 brightest, the rest refine).
+DEFAULT_MAX_CENTROIDS = 100
 #: Default wall-clock budget of one solve, seconds.
 DEFAULT_TIMEOUT_S = 5.0
 #: Isolation radius of the crowded-frame retry of :func:`solve_image`, as a fraction of the frame's larger side.
@@ -325,7 +327,7 @@ def solve_image(
     camera: Any = None,
     fov_deg: float | None = None,
     fov_max_error_deg: float = 0.0,
-    max_centroids: int = 100,
+    max_centroids: int = DEFAULT_MAX_CENTROIDS,
     timeout_s: float | None = DEFAULT_TIMEOUT_S,
     solver: Solver | None = None,
 ) -> ImageSolution:
@@ -446,36 +448,22 @@ def save_overlay(
     path: str | os.PathLike[str],
     xy_px: npt.NDArray[np.float64] | None = None,
 ) -> None:
-    """Writes a PNG of the image with detected centroids (circles) and identified stars (HIP labels)."""
-    import matplotlib
+    """Writes a PNG of the image (its own size, one PNG pixel per image pixel) with the detected centroids
+    ``xy_px`` (shape (N, 2), orange circles), the identified stars (green circles labelled with their HIP number)
+    and, when solved, the attitude and FOV as a title. Overwrites ``path`` (the CLI refuses an existing file)."""
+    from startrack.io.overlay import GREEN, ORANGE, Marks, write_overlay_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    data = np.asarray(image, dtype=np.float64)
-    if data.ndim == 3:
-        data = data.mean(axis=2)
-    h, w = data.shape
-    lo, hi = np.percentile(data, [1.0, 99.7])
-    fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
-    ax = fig.add_axes((0, 0, 1, 1))
-    ax.imshow(data, cmap="gray", vmin=lo, vmax=max(hi, lo + 1e-9), extent=(0, w, h, 0), interpolation="nearest")
+    marks = Marks()
     if xy_px is not None and len(xy_px):
-        ax.scatter(xy_px[:, 0], xy_px[:, 1], s=60, facecolors="none", edgecolors="tab:orange", linewidths=0.8)
+        marks.add_circles(xy_px, 5.0, ORANGE)
     if result.solved:
         m = result.match_xy_px
-        for (x, y), hip in zip(m, result.match_hip, strict=True):
-            ax.add_patch(plt.Circle((x, y), 8, fill=False, color="lime", linewidth=1.0))
-            ax.annotate(f"HIP {hip}", (x, y), xytext=(9, -9), textcoords="offset pixels", color="lime", fontsize=7)
-        ax.set_title(
-            f"RA {result.ra_deg:.4f}  Dec {result.dec_deg:.4f}  roll {result.roll_deg:.2f}  FOV {result.fov_x_deg:.3f} deg",
-            color="white",
-            fontsize=8,
-            y=0.97,
-        )
-    ax.set_axis_off()
-    fig.savefig(os.fspath(path), dpi=100)
-    plt.close(fig)
+        marks.add_circles(m, 8.0, GREEN)
+        marks.labels.extend((float(x) + 9.0, float(y) + 3.0, f"HIP {hip}", GREEN)
+                            for (x, y), hip in zip(m, result.match_hip, strict=True))
+        marks.title = (f"RA {result.ra_deg:.4f}  Dec {result.dec_deg:.4f}  roll {result.roll_deg:.2f}  "
+                       f"FOV {result.fov_x_deg:.3f} x {result.fov_y_deg:.3f} deg  ({result.n_matches} stars)")
+    write_overlay_png(path, image, marks)
 
 
 def result_to_dict(result: SolveResult) -> dict[str, Any]:
@@ -501,6 +489,10 @@ def result_to_dict(result: SolveResult) -> dict[str, Any]:
                 "focal_length_px": result.focal_length_px,
                 "focal_length_estimated": result.focal_length_estimated,
                 "distortion_k1": result.distortion_k1,
+                "focal_length_sigma_px": result.focal_length_sigma_px,
+                "distortion_k1_sigma": result.distortion_k1_sigma,
+                "fov_x_sigma_deg": result.fov_x_sigma_deg,
+                "fov_y_sigma_deg": result.fov_y_sigma_deg,
                 "sigma_cam_arcsec": sig.tolist(),
                 "covariance_cam_rad2": cov.tolist(),
                 "rms_residual_arcsec": result.rms_residual_arcsec,

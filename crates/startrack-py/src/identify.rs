@@ -401,6 +401,30 @@ impl PySolveResult {
         self.sol().map(|s| s.distortion_k1)
     }
 
+    /// 1-sigma of the estimated focal length, pixels (from the final fit's scatter); None with a camera.
+    #[getter]
+    fn focal_length_sigma_px(&self) -> Option<f64> {
+        self.sol().filter(|s| s.focal_length_estimated).map(|s| s.optics_sigma.focal_length_px)
+    }
+
+    /// 1-sigma of the fitted ``distortion_k1``; None with a camera, 0.0 when k1 was not fitted.
+    #[getter]
+    fn distortion_k1_sigma(&self) -> Option<f64> {
+        self.sol().filter(|s| s.focal_length_estimated).map(|s| s.optics_sigma.distortion_k1)
+    }
+
+    /// 1-sigma of ``fov_x_deg``, degrees (focal length and k1 uncertainty propagated); None with a camera.
+    #[getter]
+    fn fov_x_sigma_deg(&self) -> Option<f64> {
+        self.sol().filter(|s| s.focal_length_estimated).map(|s| s.optics_sigma.fov_x_rad / DEG)
+    }
+
+    /// 1-sigma of ``fov_y_deg``, degrees; None with a camera.
+    #[getter]
+    fn fov_y_sigma_deg(&self) -> Option<f64> {
+        self.sol().filter(|s| s.focal_length_estimated).map(|s| s.optics_sigma.fov_y_rad / DEG)
+    }
+
     /// Covariance of the rotation error in the camera frame (x, y cross-boresight, z roll), rad^2, shape (3, 3).
     #[getter]
     fn covariance_cam_rad2<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {

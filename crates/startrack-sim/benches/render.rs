@@ -7,8 +7,8 @@
 #![allow(clippy::expect_used)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use std::hint::black_box;
 use startrack_sim::{GaussianPsf, RenderOptions, Sensor, SensorParams, Simulator, Star};
+use std::hint::black_box;
 
 fn stars(n: usize, smear: bool) -> Vec<Star> {
     (0..n)
@@ -31,7 +31,12 @@ fn bench(c: &mut Criterion) {
         ("all_noise_on", all_on(), false, false),
         ("all_noise_on_smeared_6px", all_on(), true, false),
         ("all_noise_on_keep_electrons", all_on(), false, true),
-        ("uniform_background_no_fixed_pattern", SensorParams { dsnu_e_per_s: 0.0, prnu_rms: 0.0, hot_pixel_fraction: 0.0, ..all_on() }, false, false),
+        (
+            "uniform_background_no_fixed_pattern",
+            SensorParams { dsnu_e_per_s: 0.0, prnu_rms: 0.0, hot_pixel_fraction: 0.0, ..all_on() },
+            false,
+            false,
+        ),
         ("noise_free", SensorParams::ideal(), false, false),
     ];
     for (name, params, smear, keep) in cases {

@@ -21,7 +21,11 @@ use crate::error::{Result, SimError, require_positive};
 
 fn check_rate(omega_cam_rad_s: &Vector3<f64>, exposure_s: f64) -> Result<()> {
     require_positive("exposure_s", exposure_s)?;
-    for (name, v) in [("omega_cam_rad_s.x", omega_cam_rad_s.x), ("omega_cam_rad_s.y", omega_cam_rad_s.y), ("omega_cam_rad_s.z", omega_cam_rad_s.z)] {
+    for (name, v) in [
+        ("omega_cam_rad_s.x", omega_cam_rad_s.x),
+        ("omega_cam_rad_s.y", omega_cam_rad_s.y),
+        ("omega_cam_rad_s.z", omega_cam_rad_s.z),
+    ] {
         if !v.is_finite() {
             return Err(SimError::invalid(name, v, "finite"));
         }
@@ -31,7 +35,12 @@ fn check_rate(omega_cam_rad_s: &Vector3<f64>, exposure_s: f64) -> Result<()> {
 
 /// Start and end pixel positions of a star imaged at `mid_px` at mid-exposure, for a camera turning at
 /// `omega_cam_rad_s` (rad/s, camera frame) during `exposure_s`.
-pub fn smear_path_px(camera: &Camera, mid_px: [f64; 2], omega_cam_rad_s: &Vector3<f64>, exposure_s: f64) -> Result<([f64; 2], [f64; 2])> {
+pub fn smear_path_px(
+    camera: &Camera,
+    mid_px: [f64; 2],
+    omega_cam_rad_s: &Vector3<f64>,
+    exposure_s: f64,
+) -> Result<([f64; 2], [f64; 2])> {
     check_rate(omega_cam_rad_s, exposure_s)?;
     let v_mid = camera.pixel_to_ray(mid_px)?;
     path_from_v_mid(camera, &v_mid, omega_cam_rad_s, exposure_s)
@@ -51,7 +60,12 @@ pub fn smear_path_icrs(
     path_from_v_mid(camera, &v_mid, omega_cam_rad_s, exposure_s)
 }
 
-fn path_from_v_mid(camera: &Camera, v_mid: &Vector3<f64>, omega: &Vector3<f64>, exposure_s: f64) -> Result<([f64; 2], [f64; 2])> {
+fn path_from_v_mid(
+    camera: &Camera,
+    v_mid: &Vector3<f64>,
+    omega: &Vector3<f64>,
+    exposure_s: f64,
+) -> Result<([f64; 2], [f64; 2])> {
     let half = 0.5 * exposure_s;
     let start = UnitQuaternion::from_scaled_axis(omega * half) * v_mid;
     let end = UnitQuaternion::from_scaled_axis(-omega * half) * v_mid;

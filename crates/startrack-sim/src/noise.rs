@@ -59,8 +59,13 @@ pub fn inverse_normal_cdf(p: f64) -> f64 {
         -3.066479806614716e+01,
         2.506628277459239e+00,
     ];
-    const B: [f64; 5] =
-        [-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02, 6.680131188771972e+01, -1.328068155288572e+01];
+    const B: [f64; 5] = [
+        -5.447609879822406e+01,
+        1.615858368580409e+02,
+        -1.556989798598866e+02,
+        6.680131188771972e+01,
+        -1.328068155288572e+01,
+    ];
     const C: [f64; 6] = [
         -7.784894002430293e-03,
         -3.223964580411365e-01,
@@ -249,7 +254,13 @@ fn poisson_cdf(lambda: f64, kmax: u32) -> Vec<f64> {
     let mut acc = 0.0;
     for k in 0..=kmax {
         let kf = f64::from(k);
-        let lp = if lambda > 0.0 { -lambda + kf * lambda.ln() - ln_factorial(kf) } else if k == 0 { 0.0 } else { f64::NEG_INFINITY };
+        let lp = if lambda > 0.0 {
+            -lambda + kf * lambda.ln() - ln_factorial(kf)
+        } else if k == 0 {
+            0.0
+        } else {
+            f64::NEG_INFINITY
+        };
         acc += lp.exp();
         out.push(acc.min(1.0));
     }
@@ -430,7 +441,8 @@ impl AliasSet {
     fn push(&mut self, offset: u32, p: &[f64]) {
         let n = p.len().max(1);
         let total: f64 = p.iter().sum();
-        let mut scaled: Vec<f64> = if total > 0.0 { p.iter().map(|&x| x / total * n as f64).collect() } else { vec![1.0; n] };
+        let mut scaled: Vec<f64> =
+            if total > 0.0 { p.iter().map(|&x| x / total * n as f64).collect() } else { vec![1.0; n] };
         let mut thr = vec![u32::MAX; n];
         let mut alias: Vec<usize> = (0..n).collect();
         let (mut small, mut large): (Vec<usize>, Vec<usize>) = (0..n).partition(|&i| scaled[i] < 1.0);
@@ -484,7 +496,13 @@ impl BackgroundDnTables {
             pmf.clear();
             pmf.extend((kmin..=kmax).map(|k| {
                 let kf = k as f64;
-                if q > 0.0 { (-q + kf * q.ln() - ln_factorial(kf)).exp() } else if k == 0 { 1.0 } else { 0.0 }
+                if q > 0.0 {
+                    (-q + kf * q.ln() - ln_factorial(kf)).exp()
+                } else if k == 0 {
+                    1.0
+                } else {
+                    0.0
+                }
             }));
             let d_lo = readout_cdfs[kmin].0;
             let (last_lo, last) = &readout_cdfs[kmax];
@@ -494,11 +512,7 @@ impl BackgroundDnTables {
                 let mut c = 0.0;
                 for (k, &pk) in (kmin..=kmax).zip(&pmf) {
                     let (lo_k, f) = &readout_cdfs[k];
-                    let fk = if d < *lo_k as usize {
-                        0.0
-                    } else {
-                        f.get(d - *lo_k as usize).copied().unwrap_or(1.0)
-                    };
+                    let fk = if d < *lo_k as usize { 0.0 } else { f.get(d - *lo_k as usize).copied().unwrap_or(1.0) };
                     c += pk * fk;
                 }
                 cdf.push(c);

@@ -84,8 +84,15 @@ pub trait Psf: Send + Sync + fmt::Debug {
     /// (only the stamp's own pixels within the support). Default: 5 x 5 Gauss-Legendre points per pixel on
     /// [`Psf::density`].
     fn accumulate(&self, cx: f64, cy: f64, weight: f64, stamp: &mut Stamp) {
-        const X: [f64; 5] = [-0.906_179_845_938_664, -0.538_469_310_105_683, 0.0, 0.538_469_310_105_683, 0.906_179_845_938_664];
-        const W: [f64; 5] = [0.236_926_885_056_189, 0.478_628_670_499_366, 0.568_888_888_888_889, 0.478_628_670_499_366, 0.236_926_885_056_189];
+        const X: [f64; 5] =
+            [-0.906_179_845_938_664, -0.538_469_310_105_683, 0.0, 0.538_469_310_105_683, 0.906_179_845_938_664];
+        const W: [f64; 5] = [
+            0.236_926_885_056_189,
+            0.478_628_670_499_366,
+            0.568_888_888_888_889,
+            0.478_628_670_499_366,
+            0.236_926_885_056_189,
+        ];
         let (i0, i1, j0, j1) = support_range(self.support_radius_px(), cx, cy, stamp);
         for j in j0..j1 {
             let yc = (stamp.y0 + j as i64) as f64 + 0.5 - cy;
@@ -251,7 +258,11 @@ mod tests {
             for row in 4..18 {
                 for col in 4..18 {
                     let num = numeric_pixel(&psf, cx, cy, col, row, 400);
-                    assert!((st.get(col, row) - num).abs() < 2e-6, "sigma {sigma} ({col},{row}): {} vs {num}", st.get(col, row));
+                    assert!(
+                        (st.get(col, row) - num).abs() < 2e-6,
+                        "sigma {sigma} ({col},{row}): {} vs {num}",
+                        st.get(col, row)
+                    );
                 }
             }
         }

@@ -260,7 +260,8 @@ impl Simulator {
                 for i in 0..sw {
                     let idx = (y0 + j) * w + x0 + i;
                     let mean = star.electrons * self.stamp.values[j * sw + i] * self.sensor.prnu_factor_at(idx);
-                    let count = if options.shot_noise { poisson(&mut rng, mean, options.poisson_normal_above_e) } else { mean };
+                    let count =
+                        if options.shot_noise { poisson(&mut rng, mean, options.poisson_normal_above_e) } else { mean };
                     self.star_e[idx] += count as f32;
                 }
             }
@@ -555,7 +556,11 @@ fn validate_stars(stars: &[Star]) -> Result<()> {
             }
             let len = ((e[0] - s.x_px).powi(2) + (e[1] - s.y_px).powi(2)).sqrt();
             if len > MAX_SMEAR_PX {
-                return Err(SimError::invalid(format!("stars[{k}] smear length (px)"), len, format!("<= {MAX_SMEAR_PX}")));
+                return Err(SimError::invalid(
+                    format!("stars[{k}] smear length (px)"),
+                    len,
+                    format!("<= {MAX_SMEAR_PX}"),
+                ));
             }
         }
     }

@@ -133,7 +133,11 @@ impl SensorParams {
         }
         require_non_negative("bias_dn", self.bias_dn)?;
         if self.bias_dn > self.dn_max() {
-            return Err(SimError::invalid("bias_dn", self.bias_dn, format!(">= 0 and <= 2^adc_bits - 1 = {}", self.dn_max())));
+            return Err(SimError::invalid(
+                "bias_dn",
+                self.bias_dn,
+                format!(">= 0 and <= 2^adc_bits - 1 = {}", self.dn_max()),
+            ));
         }
         require_non_negative("read_noise_e", self.read_noise_e)?;
         require_non_negative("dark_current_e_per_s", self.dark_current_e_per_s)?;
@@ -273,7 +277,9 @@ impl Sensor {
         }
         // Range of the non-hot background, for the Poisson tables.
         let (lo, hi) = match &map {
-            Some(m) => m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(f64::from(v)), b.max(f64::from(v)))),
+            Some(m) => m
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(f64::from(v)), b.max(f64::from(v)))),
             None => ((sky + dark) as f32 as f64, (sky + dark) as f32 as f64),
         };
 

@@ -125,7 +125,13 @@ fn dark_frame_with_dsnu_has_the_extra_spread() {
 #[test]
 fn saturation_clips_at_full_well_and_at_adc_max() {
     // Full well below the ADC range: the peak reads bias + full_well / gain.
-    let p = SensorParams { full_well_e: 10_000.0, bias_dn: 50.0, gain_e_per_dn: 4.0, adc_bits: 14, ..SensorParams::ideal() };
+    let p = SensorParams {
+        full_well_e: 10_000.0,
+        bias_dn: 50.0,
+        gain_e_per_dn: 4.0,
+        adc_bits: 14,
+        ..SensorParams::ideal()
+    };
     let mut s = sim(p, 32, 32, 1.0);
     let opts = RenderOptions { shot_noise: false, ..RenderOptions::default() };
     let f = s.render(&[Star::new(0, 16.5, 16.5, 1e7)], &opts, 1).expect("frame");
@@ -135,7 +141,14 @@ fn saturation_clips_at_full_well_and_at_adc_max() {
     assert_eq!(*f.dn.iter().max().expect("pixels"), 50 + 2500, "with shot noise too");
 
     // ADC range below the full well: the peak reads 2^bits - 1.
-    let p = SensorParams { full_well_e: 60_000.0, bias_dn: 50.0, gain_e_per_dn: 1.0, adc_bits: 12, read_noise_e: 3.0, ..SensorParams::ideal() };
+    let p = SensorParams {
+        full_well_e: 60_000.0,
+        bias_dn: 50.0,
+        gain_e_per_dn: 1.0,
+        adc_bits: 12,
+        read_noise_e: 3.0,
+        ..SensorParams::ideal()
+    };
     let mut s = sim(p, 32, 32, 1.0);
     let f = s.render(&[Star::new(0, 16.5, 16.5, 1e7)], &RenderOptions::default(), 1).expect("frame");
     assert_eq!(*f.dn.iter().max().expect("pixels"), 4095);
@@ -145,7 +158,8 @@ fn saturation_clips_at_full_well_and_at_adc_max() {
 #[test]
 fn same_seed_same_bytes_different_seed_different_bytes_shared_fixed_pattern() {
     let p = SensorParams { cosmic_hits_per_frame: 5.0, ..SensorParams::default() };
-    let stars: Vec<Star> = (0..20).map(|k| Star::new(k, 10.0 + 9.7 * k as f64, 20.0 + 8.1 * k as f64, 3000.0)).collect();
+    let stars: Vec<Star> =
+        (0..20).map(|k| Star::new(k, 10.0 + 9.7 * k as f64, 20.0 + 8.1 * k as f64, 3000.0)).collect();
     let mut a = sim(p, 256, 256, 1.2);
     let mut b = sim(p, 256, 256, 1.2);
     let opts = RenderOptions::default();
@@ -244,15 +258,22 @@ fn smeared_star_length_matches_rate_times_exposure() {
 #[test]
 fn windows_digitise_only_inside() {
     let mut s = sim(SensorParams::default(), 128, 96, 1.0);
-    let opts = RenderOptions { windows: vec![Window::new(10, 10, 20, 16), Window::new(100, 80, 28, 16)], ..RenderOptions::default() };
+    let opts = RenderOptions {
+        windows: vec![Window::new(10, 10, 20, 16), Window::new(100, 80, 28, 16)],
+        ..RenderOptions::default()
+    };
     let f = s.render(&[Star::new(0, 20.0, 18.0, 5000.0)], &opts, 1).expect("frame");
     for row in 0..96 {
         for col in 0..128 {
-            let inside = (10..30).contains(&col) && (10..26).contains(&row) || (100..128).contains(&col) && (80..96).contains(&row);
+            let inside = (10..30).contains(&col) && (10..26).contains(&row)
+                || (100..128).contains(&col) && (80..96).contains(&row);
             assert_eq!(f.dn_at(col, row) > 0, inside, "({col}, {row})");
         }
     }
-    let bad = RenderOptions { windows: vec![Window::new(0, 0, 8, 8), Window::new(120, 90, 16, 8)], ..RenderOptions::default() };
+    let bad = RenderOptions {
+        windows: vec![Window::new(0, 0, 8, 8), Window::new(120, 90, 16, 8)],
+        ..RenderOptions::default()
+    };
     let err = s.render(&[], &bad, 1).expect_err("outside");
     assert!(matches!(err, SimError::WindowOutsideFrame { index: 1, .. }));
     assert!(err.to_string().contains("windows[1]"), "{err}");
@@ -276,7 +297,10 @@ fn hits_and_hot_pixels_are_in_the_truth_and_the_image() {
     let hit_total: f64 = f.truth.hits.iter().map(|h| h.electrons).sum();
     let hot_total: f64 = f.truth.hot_pixels.iter().map(|h| h.electrons).sum();
     let image_total: f64 = img.iter().map(|&v| f64::from(v)).sum();
-    assert!((image_total - hit_total - hot_total).abs() < 1e-3 * image_total, "{image_total} vs {hit_total} + {hot_total}");
+    assert!(
+        (image_total - hit_total - hot_total).abs() < 1e-3 * image_total,
+        "{image_total} vs {hit_total} + {hot_total}"
+    );
     for hp in &f.truth.hot_pixels {
         let v = f64::from(img[hp.y_px as usize * 200 + hp.x_px as usize]);
         assert!(v >= hp.electrons - 1e-2 * hp.electrons.max(1.0), "hot pixel {hp:?}: {v}");

@@ -27,8 +27,9 @@ fn cdf(a: f64) -> f64 {
 fn setup() -> (Arc<Catalog>, Camera, Vec<u16>, nalgebra::UnitQuaternion<f64>) {
     let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/startrack/data/hip_v7.5_j2027.stcat");
     let cat = Arc::new(Catalog::open(p).unwrap());
-    let cam = Camera::new(CameraParams::pinhole(W as u32, W as u32, focal_length_px_from_fov(20.0 * DEG, W as f64).unwrap()))
-        .unwrap();
+    let cam =
+        Camera::new(CameraParams::pinhole(W as u32, W as u32, focal_length_px_from_fov(20.0 * DEG, W as f64).unwrap()))
+            .unwrap();
     let q = cam_from_icrs_from_pointing(&Pointing { ra_rad: 83.0 * DEG, dec_rad: -5.0 * DEG, roll_rad: 0.3 }).unwrap();
     let mut img = vec![100.0; W * W];
     for s in stars_in_field(&cat, &cam, &q, Some(8.0)).unwrap() {
@@ -46,7 +47,9 @@ fn setup() -> (Arc<Catalog>, Camera, Vec<u16>, nalgebra::UnitQuaternion<f64>) {
     let n = Normal::new(0.0, 1.0).unwrap();
     let img = img
         .iter()
-        .map(|&m: &f64| (m + ((m - 100.0).max(0.0) + 9.0).sqrt() * n.sample(&mut rng)).round().clamp(0.0, 65535.0) as u16)
+        .map(|&m: &f64| {
+            (m + ((m - 100.0).max(0.0) + 9.0).sqrt() * n.sample(&mut rng)).round().clamp(0.0, 65535.0) as u16
+        })
         .collect();
     (cat, cam, img, q)
 }

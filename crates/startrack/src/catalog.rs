@@ -181,7 +181,10 @@ impl Catalog {
         let fail = |reason: String| Error::CatalogFile { path: name.to_string(), reason };
         if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
             if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
-                return Err(fail(format!("truncated: {} bytes, shorter than the {HEADER_SIZE}-byte header", bytes.len())));
+                return Err(fail(format!(
+                    "truncated: {} bytes, shorter than the {HEADER_SIZE}-byte header",
+                    bytes.len()
+                )));
             }
             return Err(fail("wrong magic number: not a startrack catalog file".to_string()));
         }

@@ -133,8 +133,9 @@ mod tests {
         let cat = dense_catalog();
         let cam = camera();
         for &(ra, dec, roll) in &[(10.0, 20.0, 30.0), (0.0, 90.0, 0.0), (359.0, -89.0, 170.0), (180.0, 0.0, -45.0)] {
-            let q = cam_from_icrs_from_pointing(&Pointing { ra_rad: ra * DEG, dec_rad: dec * DEG, roll_rad: roll * DEG })
-                .unwrap();
+            let q =
+                cam_from_icrs_from_pointing(&Pointing { ra_rad: ra * DEG, dec_rad: dec * DEG, roll_rad: roll * DEG })
+                    .unwrap();
             let got = stars_in_field(&cat, &cam, &q, Some(6.0)).unwrap();
             // Oracle: project every star.
             let mut want: Vec<usize> = (0..cat.len())

@@ -34,9 +34,8 @@ fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
 fn stars_in_field(rng: &mut ChaCha8Rng, n: usize, fov_rad: f64) -> Vec<Vector3<f64>> {
     loop {
         let h = (0.5 * fov_rad).tan();
-        let v: Vec<_> = (0..n)
-            .map(|_| Vector3::new(rng.random_range(-h..h), rng.random_range(-h..h), 1.0).normalize())
-            .collect();
+        let v: Vec<_> =
+            (0..n).map(|_| Vector3::new(rng.random_range(-h..h), rng.random_range(-h..h), 1.0).normalize()).collect();
         let spread = v.iter().flat_map(|a| v.iter().map(move |b| angle_between(a, b))).fold(0.0, f64::max);
         if spread >= 0.25 * fov_rad {
             return v;
@@ -226,5 +225,7 @@ fn worst_case_report() {
         let o = svd_attitude(&v_cam, &s.v_icrs, &sigma).unwrap();
         worst_diff = worst_diff.max(q.cam_from_icrs.angle_to(&o.cam_from_icrs));
     }
-    println!("100000 scenes: worst noise-free QUEST error {worst_free:.3e} rad, worst |QUEST - SVD| {worst_diff:.3e} rad");
+    println!(
+        "100000 scenes: worst noise-free QUEST error {worst_free:.3e} rad, worst |QUEST - SVD| {worst_diff:.3e} rad"
+    );
 }

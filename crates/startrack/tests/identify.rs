@@ -16,10 +16,7 @@ use startrack::identify::{
 use startrack::units::{ARCSEC, DEG, angle_between};
 
 fn boresight_error(s: &Solution, fr: &Frame) -> f64 {
-    angle_between(
-        &(s.cam_from_icrs.inverse() * Vector3::z()),
-        &(fr.truth.inverse() * Vector3::z()),
-    )
+    angle_between(&(s.cam_from_icrs.inverse() * Vector3::z()), &(fr.truth.inverse() * Vector3::z()))
 }
 
 fn fov_optics(fr: &Frame, estimate_deg: Option<f64>, err_deg: f64) -> Optics<'static> {
@@ -32,17 +29,7 @@ fn fov_optics(fr: &Frame, estimate_deg: Option<f64>, err_deg: f64) -> Optics<'st
 }
 
 fn solve(fr: &Frame, optics: Optics<'_>) -> SolveOutcome {
-    Solver::new()
-        .solve(
-            catalog(),
-            index(),
-            &fr.xy,
-            None,
-            optics,
-            &SolveParams::default(),
-            &mut |_| false,
-        )
-        .unwrap()
+    Solver::new().solve(catalog(), index(), &fr.xy, None, optics, &SolveParams::default(), &mut |_| false).unwrap()
 }
 
 /// Checks a solution against the truth: boresight within 0.1 deg is "right"; every matched HIP is the true one.
@@ -80,19 +67,11 @@ fn success_rate_two_false_stars() {
         let fr = frame(&mut r, (10.0, 20.0), 2, 30, 0.0);
         match solve(&fr, fov_optics(&fr, None, 0.0)) {
             SolveOutcome::Solved(s) => {
-                assert!(
-                    check(&s, &fr),
-                    "trial {t}: wrong attitude, error {} deg",
-                    boresight_error(&s, &fr) / DEG
-                );
+                assert!(check(&s, &fr), "trial {t}: wrong attitude, error {} deg", boresight_error(&s, &fr) / DEG);
                 assert!(s.false_match_probability < 1e-9);
                 assert!(s.matches.len() >= 10);
                 // The FOV is estimated to better than 0.1 %.
-                assert!(
-                    (s.fov_x_rad / fr.fov_rad - 1.0).abs() < 1e-3,
-                    "trial {t}: fov {}",
-                    s.fov_x_rad / DEG
-                );
+                assert!((s.fov_x_rad / fr.fov_rad - 1.0).abs() < 1e-3, "trial {t}: fov {}", s.fov_x_rad / DEG);
                 // Error of the x/y axes against the covariance (truth error rotation in the camera frame).
                 let d = (s.cam_from_icrs * fr.truth.inverse()).scaled_axis();
                 let p = s.covariance_cam_rad2;
@@ -150,11 +129,7 @@ fn unknown_focal_length_in_a_range() {
             SolveOutcome::Solved(s) => {
                 assert!(check(&s, &fr), "trial {t}");
                 assert!(s.focal_length_estimated);
-                assert!(
-                    (s.fov_x_rad / fr.fov_rad - 1.0).abs() < 1e-3,
-                    "trial {t}: fov {}",
-                    s.fov_x_rad / DEG
-                );
+                assert!((s.fov_x_rad / fr.fov_rad - 1.0).abs() < 1e-3, "trial {t}: fov {}", s.fov_x_rad / DEG);
             }
             other => panic!("trial {t}: {other:?}"),
         }
@@ -183,28 +158,12 @@ fn missing_stars() {
 fn random_points_never_solve() {
     let mut r = rng(16);
     for t in 0..30 {
-        let xy: Vec<[f64; 2]> = (0..30)
-            .map(|_| [r.random_range(0.0..1024.0), r.random_range(0.0..768.0)])
-            .collect();
-        let optics = Optics::Fov {
-            width_px: 1024,
-            height_px: 768,
-            fov_estimate_rad: 15.0 * DEG,
-            fov_max_error_rad: 5.0 * DEG,
-        };
-        let params = SolveParams {
-            max_candidates: 20_000,
-            ..SolveParams::default()
-        };
-        let out = Solver::new()
-            .solve(catalog(), index(), &xy, None, optics, &params, &mut |_| {
-                false
-            })
-            .unwrap();
-        assert!(
-            !matches!(out, SolveOutcome::Solved(_)),
-            "trial {t}: random points solved: {out:?}"
-        );
+        let xy: Vec<[f64; 2]> = (0..30).map(|_| [r.random_range(0.0..1024.0), r.random_range(0.0..768.0)]).collect();
+        let optics =
+            Optics::Fov { width_px: 1024, height_px: 768, fov_estimate_rad: 15.0 * DEG, fov_max_error_rad: 5.0 * DEG };
+        let params = SolveParams { max_candidates: 20_000, ..SolveParams::default() };
+        let out = Solver::new().solve(catalog(), index(), &xy, None, optics, &params, &mut |_| false).unwrap();
+        assert!(!matches!(out, SolveOutcome::Solved(_)), "trial {t}: random points solved: {out:?}");
     }
 }
 
@@ -223,86 +182,29 @@ fn bad_inputs() {
     // NaN centroid.
     let mut xy = fr.xy.clone();
     xy[3][1] = f64::NAN;
-    assert!(
-        matches!(go(&xy, None, opt, &p), Err(Error::InvalidParameter { field, .. }) if field == "xy_px[3]")
-    );
+    assert!(matches!(go(&xy, None, opt, &p), Err(Error::InvalidParameter { field, .. }) if field == "xy_px[3]"));
     // Empty, one star, three stars.
-    assert_eq!(
-        go(&[], None, opt, &p).unwrap(),
-        SolveOutcome::TooFewStars { got: 0 }
-    );
-    assert_eq!(
-        go(&fr.xy[..1], None, opt, &p).unwrap(),
-        SolveOutcome::TooFewStars { got: 1 }
-    );
-    assert_eq!(
-        go(&fr.xy[..3], None, opt, &p).unwrap(),
-        SolveOutcome::TooFewStars { got: 3 }
-    );
+    assert_eq!(go(&[], None, opt, &p).unwrap(), SolveOutcome::TooFewStars { got: 0 });
+    assert_eq!(go(&fr.xy[..1], None, opt, &p).unwrap(), SolveOutcome::TooFewStars { got: 1 });
+    assert_eq!(go(&fr.xy[..3], None, opt, &p).unwrap(), SolveOutcome::TooFewStars { got: 3 });
     // Absurd FOV, negative error, zero image.
-    for (fov, err) in [
-        (0.0, 0.0),
-        (f64::NAN, 0.0),
-        (170.0, 0.0),
-        (15.0, -1.0),
-        (15.0, 20.0),
-    ] {
-        let o = Optics::Fov {
-            width_px: 1024,
-            height_px: 768,
-            fov_estimate_rad: fov * DEG,
-            fov_max_error_rad: err * DEG,
-        };
-        assert!(
-            matches!(go(&fr.xy, None, o, &p), Err(Error::InvalidParameter { .. })),
-            "fov {fov} err {err}"
-        );
+    for (fov, err) in [(0.0, 0.0), (f64::NAN, 0.0), (170.0, 0.0), (15.0, -1.0), (15.0, 20.0)] {
+        let o =
+            Optics::Fov { width_px: 1024, height_px: 768, fov_estimate_rad: fov * DEG, fov_max_error_rad: err * DEG };
+        assert!(matches!(go(&fr.xy, None, o, &p), Err(Error::InvalidParameter { .. })), "fov {fov} err {err}");
     }
-    let o = Optics::Fov {
-        width_px: 0,
-        height_px: 768,
-        fov_estimate_rad: 15.0 * DEG,
-        fov_max_error_rad: 0.0,
-    };
+    let o = Optics::Fov { width_px: 0, height_px: 768, fov_estimate_rad: 15.0 * DEG, fov_max_error_rad: 0.0 };
     assert!(go(&fr.xy, None, o, &p).is_err());
     // Sigma of the wrong length or not positive.
-    assert!(matches!(
-        go(&fr.xy, Some(&[0.3; 3]), opt, &p),
-        Err(Error::Shape(_))
-    ));
+    assert!(matches!(go(&fr.xy, Some(&[0.3; 3]), opt, &p), Err(Error::Shape(_))));
     let mut s = vec![0.3; fr.xy.len()];
     s[2] = 0.0;
     assert!(go(&fr.xy, Some(&s), opt, &p).is_err());
     // Parameters out of range.
-    assert!(
-        go(
-            &fr.xy,
-            None,
-            opt,
-            &SolveParams {
-                pattern_tolerance: 0.0,
-                ..p
-            }
-        )
-        .is_err()
-    );
-    assert!(
-        go(
-            &fr.xy,
-            None,
-            opt,
-            &SolveParams {
-                false_match_threshold: f64::NAN,
-                ..p
-            }
-        )
-        .is_err()
-    );
+    assert!(go(&fr.xy, None, opt, &SolveParams { pattern_tolerance: 0.0, ..p }).is_err());
+    assert!(go(&fr.xy, None, opt, &SolveParams { false_match_threshold: f64::NAN, ..p }).is_err());
     // Four identical centroids, all centroids duplicated: no panic, no wrong answer.
-    assert!(!matches!(
-        go(&[[100.0, 100.0]; 4], None, opt, &p).unwrap(),
-        SolveOutcome::Solved(_)
-    ));
+    assert!(!matches!(go(&[[100.0, 100.0]; 4], None, opt, &p).unwrap(), SolveOutcome::Solved(_)));
     let dup: Vec<[f64; 2]> = fr.xy.iter().flat_map(|&q| [q, q]).collect();
     match go(&dup, None, opt, &p).unwrap() {
         SolveOutcome::Solved(s) => assert!(boresight_error(&s, &fr) < 0.1 * DEG),
@@ -311,9 +213,7 @@ fn bad_inputs() {
     }
     // Budget.
     assert_eq!(
-        Solver::new()
-            .solve(cat, idx, &fr.xy, None, opt, &p, &mut |_| true)
-            .unwrap(),
+        Solver::new().solve(cat, idx, &fr.xy, None, opt, &p, &mut |_| true).unwrap(),
         SolveOutcome::Timeout { tried: 0 }
     );
 }
@@ -334,13 +234,9 @@ fn sigma_weights_are_used() {
             &mut |_| false,
         )
         .unwrap();
-    let SolveOutcome::Solved(s) = out else {
-        panic!("{out:?}")
-    };
+    let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
     let out5 = solve(&fr, fov_optics(&fr, None, 0.0));
-    let SolveOutcome::Solved(s5) = out5 else {
-        panic!()
-    };
+    let SolveOutcome::Solved(s5) = out5 else { panic!() };
     // Covariance scales with sigma^2 (0.2 vs the default 0.5 px).
     let ratio = s.covariance_cam_rad2[(0, 0)] / s5.covariance_cam_rad2[(0, 0)];
     assert!((ratio - 0.16).abs() < 0.02, "{ratio}");
@@ -353,9 +249,7 @@ fn binomial_tail_values() {
     assert!((binomial_tail(10, 0.5, 10) - 0.5f64.powi(10)).abs() < 1e-18);
     // P(X >= 2), n = 3, p = 0.2: 3 * 0.04 * 0.8 + 0.008 = 0.104.
     assert!((binomial_tail(3, 0.2, 2) - 0.104).abs() < 1e-15);
-    let p: f64 = (0..=20)
-        .map(|k| binomial_tail(20, 0.1, k) - binomial_tail(20, 0.1, k + 1))
-        .sum();
+    let p: f64 = (0..=20).map(|k| binomial_tail(20, 0.1, k) - binomial_tail(20, 0.1, k + 1)).sum();
     assert!((p - 1.0).abs() < 1e-12);
 }
 
@@ -402,14 +296,8 @@ fn index_file_round_trip_and_corruption() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("i.stidx");
     idx.save(&path).unwrap();
-    assert_eq!(
-        PatternIndex::open(&path, catalog()).unwrap().len(),
-        idx.len()
-    );
-    assert!(matches!(
-        PatternIndex::open(dir.join("none"), catalog()),
-        Err(Error::CatalogFile { .. })
-    ));
+    assert_eq!(PatternIndex::open(&path, catalog()).unwrap().len(), idx.len());
+    assert!(matches!(PatternIndex::open(dir.join("none"), catalog()), Err(Error::CatalogFile { .. })));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -420,39 +308,18 @@ fn index_params_are_checked_and_scales_cover_the_range() {
     assert_eq!(s.len(), 3);
     assert!((s[2] / DEG - 22.5).abs() < 1e-9);
     for bad in [
-        IndexParams {
-            fov_min_rad: 1.0 * DEG,
-            ..p
-        },
-        IndexParams {
-            fov_max_rad: 5.0 * DEG,
-            ..p
-        },
-        IndexParams {
-            scale_ratio: 1.0,
-            ..p
-        },
-        IndexParams {
-            stars_per_field: 3,
-            ..p
-        },
+        IndexParams { fov_min_rad: 1.0 * DEG, ..p },
+        IndexParams { fov_max_rad: 5.0 * DEG, ..p },
+        IndexParams { scale_ratio: 1.0, ..p },
+        IndexParams { stars_per_field: 3, ..p },
         IndexParams { ratio_bins: 2, ..p },
-        IndexParams {
-            density_cap: 2,
-            ..p
-        },
-        IndexParams {
-            mag_limit_v: f64::NAN,
-            ..p
-        },
+        IndexParams { density_cap: 2, ..p },
+        IndexParams { mag_limit_v: f64::NAN, ..p },
     ] {
         assert!(PatternIndex::build(catalog(), &bad).is_err(), "{bad:?}");
     }
     // A 5-40 deg range builds (wide ranges are supported).
-    let wide = IndexParams {
-        stars_per_field: 6,
-        ..IndexParams::for_fov_range(5.0 * DEG, 40.0 * DEG)
-    };
+    let wide = IndexParams { stars_per_field: 6, ..IndexParams::for_fov_range(5.0 * DEG, 40.0 * DEG) };
     let w = PatternIndex::build(catalog(), &wide).unwrap();
     assert!(w.scales_rad().len() >= 5 && w.len() > 100_000);
 }
@@ -470,12 +337,7 @@ fn pattern_stars_cover_the_sky() {
         let c = random_attitude(&mut r) * Vector3::z();
         out.clear();
         sky.stars_in_cone(&c, rho, &mut out).unwrap();
-        assert!(
-            out.len() >= 4,
-            "only {} pattern stars within {} deg of {c:?}",
-            out.len(),
-            rho / DEG
-        );
+        assert!(out.len() >= 4, "only {} pattern stars within {} deg of {c:?}", out.len(), rho / DEG);
     }
 }
 
@@ -548,26 +410,29 @@ fn radial_distortion_is_fitted_in_fov_mode() {
             .take(60)
             .map(|s| [s.pixel[0] + noise.sample(&mut r), s.pixel[1] + noise.sample(&mut r)])
             .collect();
-        let optics = Optics::Fov {
-            width_px: 1024,
-            height_px: 768,
-            fov_estimate_rad: 20.0 * DEG,
-            fov_max_error_rad: 1.0 * DEG,
-        };
+        let optics =
+            Optics::Fov { width_px: 1024, height_px: 768, fov_estimate_rad: 20.0 * DEG, fov_max_error_rad: 1.0 * DEG };
         let out = Solver::new()
             .solve(catalog(), index(), &xy, None, optics, &SolveParams::default(), &mut |_| false)
             .unwrap();
         let SolveOutcome::Solved(s) = out else { panic!("trial {t}: {out:?}") };
-        let bore = angle_between(
-            &(s.cam_from_icrs.inverse() * Vector3::z()),
-            &(truth.inverse() * Vector3::z()),
-        );
+        let bore = angle_between(&(s.cam_from_icrs.inverse() * Vector3::z()), &(truth.inverse() * Vector3::z()));
         assert!(bore < 10.0 * ARCSEC, "trial {t}: boresight {} arcsec", bore / ARCSEC);
         if s.matches.len() >= 15 {
             fitted += 1;
             assert!((s.distortion_k1 + 0.3).abs() < 0.03, "trial {t}: k1 {}", s.distortion_k1);
             assert!((s.fov_x_rad / cam.fov_x_rad() - 1.0).abs() < 5e-4, "trial {t}: fov {}", s.fov_x_rad / DEG);
             assert!((s.focal_length_px / f - 1.0).abs() < 1e-3, "trial {t}: f {}", s.focal_length_px);
+            // The reported sigmas cover the errors (and k1's is not zero: it was fitted).
+            let sg = s.optics_sigma;
+            assert!(sg.distortion_k1 > 0.0, "trial {t}: {sg:?}");
+            assert!(
+                (s.distortion_k1 + 0.3).abs() < 5.0 * sg.distortion_k1,
+                "trial {t}: k1 {} +- {}",
+                s.distortion_k1,
+                sg.distortion_k1
+            );
+            assert!((s.fov_x_rad - cam.fov_x_rad()).abs() < 5.0 * sg.fov_x_rad, "trial {t}: fov {:?}", sg);
         }
     }
     assert!(fitted >= 8, "only {fitted} of 10 trials had 15 matches");
@@ -578,4 +443,43 @@ fn radial_distortion_is_fitted_in_fov_mode() {
             assert_eq!(s.distortion_k1, 0.0);
         }
     }
+}
+
+/// The reported 1-sigma of the estimated FOV and focal length is the scatter of the estimates: over 300 random
+/// pinhole frames (FOV 10-20 deg, centroid noise 0.1-0.3 px, 2 false stars) the RMS of (FOV error / sigma) is
+/// within 20 % of 1, and no error exceeds 5 sigma; with a known camera nothing is estimated and every sigma is 0.
+#[test]
+fn fov_sigma_matches_the_scatter() {
+    let mut r = rng(91);
+    let (mut sum_zx, mut sum_zy, mut sum_zf, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for t in 0..300 {
+        let fr = frame(&mut r, (10.0, 20.0), 2, 30, 0.0);
+        let SolveOutcome::Solved(s) = solve(&fr, fov_optics(&fr, Some(15.0), 5.5)) else {
+            continue;
+        };
+        assert!(check(&s, &fr), "trial {t}");
+        let sg = s.optics_sigma;
+        assert!(sg.fov_x_rad > 0.0 && sg.fov_y_rad > 0.0 && sg.focal_length_px > 0.0, "trial {t}: {sg:?}");
+        let f_true = fr.camera.params().focal_length_px;
+        let zx = (s.fov_x_rad - fr.fov_rad) / sg.fov_x_rad;
+        let zy = (s.fov_y_rad - fr.camera.fov_y_rad()) / sg.fov_y_rad;
+        let zf = (s.focal_length_px - f_true) / sg.focal_length_px;
+        assert!(zx.abs() < 5.0 && zf.abs() < 5.0, "trial {t}: FOV error {zx:.2} sigma, focal length {zf:.2} sigma");
+        sum_zx += zx * zx;
+        sum_zy += zy * zy;
+        sum_zf += zf * zf;
+        n += 1;
+    }
+    assert!(n >= 295, "only {n} of 300 solved");
+    for (what, ss) in [("fov_x", sum_zx), ("fov_y", sum_zy), ("focal length", sum_zf)] {
+        let rms = (ss / n as f64).sqrt();
+        eprintln!("{what}: RMS of error / sigma {rms:.3} over {n} frames");
+        assert!((0.8..1.2).contains(&rms), "{what}: RMS of error / sigma {rms:.3}");
+    }
+    let fr = frame(&mut rng(92), (12.0, 12.0 + 1e-9), 0, 30, 0.0);
+    let out = Solver::new()
+        .solve(catalog(), index(), &fr.xy, None, Optics::Camera(&fr.camera), &SolveParams::default(), &mut |_| false)
+        .unwrap();
+    let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
+    assert_eq!(s.optics_sigma, startrack::identify::OpticsSigma::default());
 }

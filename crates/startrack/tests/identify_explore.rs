@@ -19,14 +19,8 @@ fn explore() {
         idx.file_size() as f64 / 1e6,
         t0.elapsed()
     );
-    let nfalse: usize = std::env::var("NFALSE")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
-    let ntr: usize = std::env::var("NTR")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(200);
+    let nfalse: usize = std::env::var("NFALSE").ok().and_then(|s| s.parse().ok()).unwrap_or(2);
+    let ntr: usize = std::env::var("NTR").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
     let known = std::env::var("KNOWN").is_ok();
     let mut r = rng(1);
     let mut solver = Solver::new();
@@ -35,14 +29,8 @@ fn explore() {
     let mut times = vec![];
     let mut errs = vec![];
     for t in 0..ntr {
-        let mag: f64 = std::env::var("MAG")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0.0);
-        let ferr: f64 = std::env::var("FERR")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0.0);
+        let mag: f64 = std::env::var("MAG").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0);
+        let ferr: f64 = std::env::var("FERR").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0);
         let fr = frame(&mut r, (10.0, 20.0), nfalse, 30, mag);
         let optics = if known {
             Optics::Camera(&fr.camera)
@@ -55,11 +43,7 @@ fn explore() {
             }
         };
         let t1 = std::time::Instant::now();
-        let out = solver
-            .solve(catalog(), idx, &fr.xy, None, optics, &params, &mut |_| {
-                false
-            })
-            .unwrap();
+        let out = solver.solve(catalog(), idx, &fr.xy, None, optics, &params, &mut |_| false).unwrap();
         times.push(t1.elapsed().as_secs_f64() * 1e3);
         match out {
             SolveOutcome::Solved(s) => {
@@ -76,11 +60,7 @@ fn explore() {
             }
             o => {
                 fail += 1;
-                eprintln!(
-                    "fail {t}: {o:?} n={} fov={:.1}",
-                    fr.xy.len(),
-                    fr.fov_rad / DEG
-                );
+                eprintln!("fail {t}: {o:?} n={} fov={:.1}", fr.xy.len(), fr.fov_rad / DEG);
             }
         }
     }
@@ -105,24 +85,9 @@ fn debug_seed() {
     let mut perm: Vec<usize> = (0..fr.xy.len()).collect();
     perm.shuffle(&mut r);
     let xy: Vec<[f64; 2]> = perm.iter().map(|&i| fr.xy[i]).collect();
-    let o = Optics::Fov {
-        width_px: 1024,
-        height_px: 768,
-        fov_estimate_rad: fr.fov_rad,
-        fov_max_error_rad: 0.0,
-    };
+    let o = Optics::Fov { width_px: 1024, height_px: 768, fov_estimate_rad: fr.fov_rad, fov_max_error_rad: 0.0 };
     for x in [&fr.xy, &xy] {
-        let out = Solver::new()
-            .solve(
-                catalog(),
-                index(),
-                x,
-                None,
-                o,
-                &SolveParams::default(),
-                &mut |_| false,
-            )
-            .unwrap();
+        let out = Solver::new().solve(catalog(), index(), x, None, o, &SolveParams::default(), &mut |_| false).unwrap();
         if let SolveOutcome::Solved(s) = out {
             let b = s.cam_from_icrs.inverse() * Vector3::z();
             eprintln!(
@@ -143,10 +108,7 @@ fn debug_seed() {
 #[ignore]
 fn breakdown() {
     // Solve time vs candidates/patterns, and the cost of the pieces.
-    let nfalse: usize = std::env::var("NFALSE")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
+    let nfalse: usize = std::env::var("NFALSE").ok().and_then(|s| s.parse().ok()).unwrap_or(2);
     let idx = index();
     let mut r = rng(1);
     let mut solver = Solver::new();
@@ -161,9 +123,7 @@ fn breakdown() {
             fov_max_error_rad: 0.01 * fr.fov_rad,
         };
         let t1 = std::time::Instant::now();
-        let out = solver
-            .solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false)
-            .unwrap();
+        let out = solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap();
         let dt = t1.elapsed().as_secs_f64() * 1e3;
         if let SolveOutcome::Solved(s) = out {
             rows.push((dt, s.patterns_tried, s.candidates_tried, fr.fov_rad / DEG));
@@ -172,16 +132,9 @@ fn breakdown() {
     rows.sort_by(|a, b| a.0.total_cmp(&b.0));
     for q in [0.1, 0.5, 0.9, 0.99, 1.0] {
         let k = ((rows.len() as f64 * q) as usize).min(rows.len() - 1);
-        eprintln!(
-            "q{q}: {:.3} ms patterns {} candidates {} fov {:.1}",
-            rows[k].0, rows[k].1, rows[k].2, rows[k].3
-        );
+        eprintln!("q{q}: {:.3} ms patterns {} candidates {} fov {:.1}", rows[k].0, rows[k].1, rows[k].2, rows[k].3);
     }
-    let one: Vec<_> = rows
-        .iter()
-        .filter(|r| r.1 == 1 && r.2 == 1)
-        .map(|r| r.0)
-        .collect();
+    let one: Vec<_> = rows.iter().filter(|r| r.1 == 1 && r.2 == 1).map(|r| r.0).collect();
     eprintln!(
         "solved at the first pattern & candidate: {} of {}, median {:.3} ms",
         one.len(),
@@ -210,9 +163,7 @@ fn pieces() {
             fov_estimate_rad: fr.fov_rad,
             fov_max_error_rad: 0.01 * fr.fov_rad,
         };
-        if let SolveOutcome::Solved(s) = solver
-            .solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false)
-            .unwrap()
+        if let SolveOutcome::Solved(s) = solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap()
         {
             if s.candidates_tried == 1 && s.patterns_tried == 1 {
                 frames.push(fr);
@@ -230,9 +181,7 @@ fn pieces() {
                     fov_estimate_rad: fr.fov_rad,
                     fov_max_error_rad: 0.01 * fr.fov_rad,
                 };
-                let _ = solver
-                    .solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false)
-                    .unwrap();
+                let _ = solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap();
             }
         }
         best = best.min(t.elapsed().as_secs_f64() / 8000.0);
@@ -246,11 +195,7 @@ fn pieces() {
             for fr in &frames {
                 out.clear();
                 catalog()
-                    .stars_in_cone(
-                        &(fr.truth.inverse() * Vector3::z()),
-                        fr.fov_rad * 0.62 * 1.03,
-                        &mut out,
-                    )
+                    .stars_in_cone(&(fr.truth.inverse() * Vector3::z()), fr.fov_rad * 0.62 * 1.03, &mut out)
                     .unwrap();
             }
         }

@@ -226,19 +226,24 @@ fn cosmic_ray_next_to_a_predicted_star_is_not_matched() {
     let hits_c = hits.clone();
     let mut checked = 0;
     let mut rejected = 0;
-    let outs = run(16, &slew, &|k| Extras { hits: if k == 10 { hits_c.clone() } else { vec![] }, ..Default::default() }, |k, tr, _| {
-        if k == 10 {
-            for t in &targets {
-                if let Some(s) = tr.tracked_stars().iter().find(|s| s.hip == t.hip) {
-                    let (dx, dy) = (s.measured_px[0] - t.pixel[0], s.measured_px[1] - t.pixel[1]);
-                    // Matched only if the measurement is the star itself, not the hit or a blend.
-                    assert!(!s.matched || dx.hypot(dy) < 0.3, "HIP {} matched {:.2} px off", t.hip, dx.hypot(dy));
-                    checked += 1;
-                    rejected += usize::from(!s.matched);
+    let outs = run(
+        16,
+        &slew,
+        &|k| Extras { hits: if k == 10 { hits_c.clone() } else { vec![] }, ..Default::default() },
+        |k, tr, _| {
+            if k == 10 {
+                for t in &targets {
+                    if let Some(s) = tr.tracked_stars().iter().find(|s| s.hip == t.hip) {
+                        let (dx, dy) = (s.measured_px[0] - t.pixel[0], s.measured_px[1] - t.pixel[1]);
+                        // Matched only if the measurement is the star itself, not the hit or a blend.
+                        assert!(!s.matched || dx.hypot(dy) < 0.3, "HIP {} matched {:.2} px off", t.hip, dx.hypot(dy));
+                        checked += 1;
+                        rejected += usize::from(!s.matched);
+                    }
                 }
             }
-        }
-    });
+        },
+    );
     assert!(checked >= 2, "targets not tracked");
     assert!(rejected >= 1, "the hits disturbed no window: the test tests nothing");
     assert_eq!(outs[10].state, TrackState::Tracking);
@@ -282,7 +287,11 @@ fn sudden_rate_change_beyond_the_windows_loses_and_reacquires() {
     let back = outs.iter().skip(k_change + 1).position(|o| o.state == TrackState::Acquired).expect("reacquired");
     assert!(back <= 6, "reacquired only after {back} frames");
     // Tracking resumes and learns the new rate.
-    assert!(outs[30..].iter().all(|o| o.state == TrackState::Tracking), "{:?}", outs[30..].iter().map(|o| o.state).collect::<Vec<_>>());
+    assert!(
+        outs[30..].iter().all(|o| o.state == TrackState::Tracking),
+        "{:?}",
+        outs[30..].iter().map(|o| o.state).collect::<Vec<_>>()
+    );
     assert!((outs[39].omega_cam_rad_s - omega2).norm() < 0.02 * DEG);
 }
 
@@ -310,7 +319,9 @@ fn bad_inputs_are_errors() {
     assert!(tr.step(&AnyFrame::U16(f), 1.0).is_ok());
     assert!(tr.step(&AnyFrame::U16(f), 1.0).is_err(), "non-increasing time");
     let bad = TrackerConfig { max_window_px: 8, ..Default::default() };
-    assert!(Tracker::new(bad, cat.clone(), camera(), PriorAcquirer::new(PriorAcquirerConfig::default()).unwrap()).is_err());
+    assert!(
+        Tracker::new(bad, cat.clone(), camera(), PriorAcquirer::new(PriorAcquirerConfig::default()).unwrap()).is_err()
+    );
 }
 
 /// A tracker with no prior at all: acquisition by the lost-in-space solver.
@@ -334,7 +345,8 @@ fn lost_in_space_acquires_without_a_prior_and_reacquires_after_a_jump_and_a_lens
     // could follow), then a lens cap at frames 20-23.
     let jump = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, 0.9, -0.2).normalize() * 40.0 * DEG);
     let truth = move |k: usize| if k < 12 { slew(k) } else { slew(k) * jump };
-    let outs = run_with(&mut tr, 30, &truth, &|k| Extras { cap: (20..24).contains(&k), ..Default::default() }, |_, _, _| {});
+    let outs =
+        run_with(&mut tr, 30, &truth, &|k| Extras { cap: (20..24).contains(&k), ..Default::default() }, |_, _, _| {});
     assert_eq!(outs[0].state, TrackState::Acquired, "first frame acquired with no prior");
     assert!(outs[1..12].iter().all(|o| o.state == TrackState::Tracking));
     assert!(!outs[12].is_valid(), "the jump cannot be tracked");

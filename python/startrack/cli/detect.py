@@ -19,6 +19,7 @@ import numpy as np
 from startrack import _core
 from startrack.errors import UsageError
 from startrack.io.images import load_image
+from startrack.io.overlay import GREEN, RED, Marks, write_overlay_png
 
 _FLAG_NAMES = (
     (_core.FLAG_SATURATED, "saturated"),
@@ -55,34 +56,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(run=run)
 
 
-def _stretch(pixels: np.ndarray) -> np.ndarray:
-    """8-bit display version of a frame: linear between the 1st and 99.7th percentiles, then a square root."""
-    a = np.asarray(pixels, dtype=np.float64)
-    finite = a[np.isfinite(a)]
-    if finite.size == 0:
-        return np.zeros(a.shape, dtype=np.uint8)
-    lo, hi = np.percentile(finite, [1.0, 99.7])
-    if hi <= lo:
-        hi = lo + 1.0
-    t = np.clip((np.nan_to_num(a, nan=lo) - lo) / (hi - lo), 0.0, 1.0)
-    return (np.sqrt(t) * 255.0 + 0.5).astype(np.uint8)
-
-
 def write_overlay(path: Path, pixels: np.ndarray, det: _core.Detections) -> None:
     """Writes ``pixels`` as a PNG with green circles on the stars and red crosses on rejected candidates."""
-    from PIL import Image, ImageDraw
-
-    im = Image.fromarray(_stretch(pixels), mode="L").convert("RGB")
-    draw = ImageDraw.Draw(im)
+    marks = Marks()
     psf = np.nan_to_num(det.psf_sigma_px, nan=1.0)
-    for x, y, s in zip(det.x_px, det.y_px, psf):
-        r = max(5.0, 3.0 * float(s))
-        draw.ellipse((x - r, y - r, x + r, y + r), outline=(0, 255, 0), width=1)
-    for x, y in zip(det.rejected_x_px, det.rejected_y_px):
-        r = 4.0
-        draw.line((x - r, y - r, x + r, y + r), fill=(255, 40, 40), width=1)
-        draw.line((x - r, y + r, x + r, y - r), fill=(255, 40, 40), width=1)
-    im.save(path, format="PNG")
+    marks.add_circles(np.column_stack([det.x_px, det.y_px]), np.maximum(5.0, 3.0 * psf), GREEN)
+    marks.crosses.extend((float(x), float(y), RED) for x, y in zip(det.rejected_x_px, det.rejected_y_px))
+    write_overlay_png(path, pixels, marks)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from startrack.solve import DEFAULT_MAX_CENTROIDS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -32,12 +33,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--width-px", type=int, default=None, help="frame width for --centroids with --fov-deg")
     p.add_argument("--height-px", type=int, default=None, help="frame height for --centroids with --fov-deg")
     p.add_argument("--timeout-s", type=float, default=5.0, metavar="T", help="time limit per input (default 5 s)")
-    p.add_argument("--max-centroids", type=int, default=30, metavar="N",
-                   help="brightest detections passed to the solver (default 30)")
+    p.add_argument("--max-centroids", type=int, default=DEFAULT_MAX_CENTROIDS, metavar="N",
+                   help=f"brightest detections passed to the solver (default {DEFAULT_MAX_CENTROIDS}; patterns are "
+                        "formed from the 30 brightest, the rest are matched in the refinement)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.add_argument("--overlay", type=Path, default=None, metavar="OUT.png", help="write an overlay plot (one image)")
     p.add_argument("--wcs", type=Path, default=None, metavar="OUT.fits", help="write a FITS WCS header (one input)")
     p.set_defaults(run=run)
+
+
+def _optics_line(d: dict[str, Any]) -> str:
+    if not d["focal_length_estimated"]:
+        return f"  FOV {d['fov_x_deg']:.4f} x {d['fov_y_deg']:.4f} deg, focal length {d['focal_length_px']:.2f} px (camera)"
+    line = (f"  FOV {d['fov_x_deg']:.4f} +- {d['fov_x_sigma_deg']:.4f} x {d['fov_y_deg']:.4f} +- "
+            f"{d['fov_y_sigma_deg']:.4f} deg, focal length {d['focal_length_px']:.2f} +- "
+            f"{d['focal_length_sigma_px']:.2f} px (estimated)")
+    if d["distortion_k1"]:
+        line += f", k1 {d['distortion_k1']:+.4f} +- {d['distortion_k1_sigma']:.4f}"
+    return line
 
 
 def _text(name: str, d: dict[str, Any]) -> str:
@@ -47,8 +60,7 @@ def _text(name: str, d: dict[str, Any]) -> str:
     lines = [
         f"{name}: solved in {d['solve_time_s'] * 1e3:.2f} ms ({d['candidates_tried']} candidates)",
         f"  RA {d['ra_deg']:.5f} deg  Dec {d['dec_deg']:.5f} deg  roll {d['roll_deg']:.4f} deg",
-        f"  FOV {d['fov_x_deg']:.4f} x {d['fov_y_deg']:.4f} deg, focal length {d['focal_length_px']:.2f} px"
-        + (" (estimated)" if d["focal_length_estimated"] else ""),
+        _optics_line(d),
         f"  quaternion cam_from_icrs (x, y, z, w) = ({', '.join(f'{v:.9f}' for v in d['quaternion_xyzw'])})",
         f"  1-sigma x, y, roll = {s[0]:.2f}, {s[1]:.2f}, {s[2]:.2f} arcsec; RMS residual {d['rms_residual_arcsec']:.2f} arcsec",
         f"  {len(d['matches'])} stars identified, false-match probability {d['false_match_probability']:.2e}",

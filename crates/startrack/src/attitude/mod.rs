@@ -23,7 +23,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 pub use covariance::{
     inflated_covariance, reduced_chi_square, sigma_cross_boresight_rad, sigma_per_axis_rad, sigma_roll_rad,
 };
-pub use pointing::{Pointing, canonical, cam_from_icrs_from_pointing, pointing_from_cam_from_icrs};
+pub use pointing::{Pointing, cam_from_icrs_from_pointing, canonical, pointing_from_cam_from_icrs};
 pub use quest::{quest, quest_estimate};
 pub use rotation::{
     quaternion_from_rotation_matrix, quaternion_from_xyzw, rotation_matrix_from_quaternion, xyzw_from_quaternion,

@@ -376,8 +376,8 @@ mod tests {
         let (v, w): (Vector3<f64>, f64) = (Vector3::new(0.1, -0.5, 0.3), 0.7);
         let n = (v.norm_squared() + w * w).sqrt();
         let (v, w) = (v / n, w / n);
-        let shuster = (w * w - v.norm_squared()) * Matrix3::identity() + 2.0 * v * v.transpose()
-            - 2.0 * w * v.cross_matrix();
+        let shuster =
+            (w * w - v.norm_squared()) * Matrix3::identity() + 2.0 * v * v.transpose() - 2.0 * w * v.cross_matrix();
         let hamilton = UnitQuaternion::new_unchecked(Quaternion::new(w, v.x, v.y, v.z)).to_rotation_matrix();
         assert!((shuster - hamilton.matrix().transpose()).amax() < 1e-15);
         assert!((hamilton_from_shuster(&v, w).to_rotation_matrix().matrix() - shuster).amax() < 1e-15);
@@ -387,7 +387,8 @@ mod tests {
     fn noise_free_recovery_including_half_turns() {
         let v_icrs = field();
         let sigma = [ARCSEC; 5];
-        let axes = [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.0, 1.0, 1.0)];
+        let axes =
+            [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.0, 1.0, 1.0)];
         for axis in axes {
             for angle in [0.0, 1e-9, 0.5, 2.0, 179.0 * DEG, 180.0 * DEG - 1e-9, 180.0 * DEG] {
                 let truth = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), angle);
@@ -443,7 +444,8 @@ mod tests {
     fn unnormalised_inputs_are_normalised() {
         let v_icrs = field();
         let truth = UnitQuaternion::from_euler_angles(1.0, 0.5, -2.0);
-        let v_cam: Vec<_> = observe(&truth, &v_icrs).iter().enumerate().map(|(i, v)| v * (1.0 + i as f64 * 7.0)).collect();
+        let v_cam: Vec<_> =
+            observe(&truth, &v_icrs).iter().enumerate().map(|(i, v)| v * (1.0 + i as f64 * 7.0)).collect();
         let v_icrs_scaled: Vec<_> = v_icrs.iter().map(|v| v * 1e3).collect();
         let sol = quest(&v_cam, &v_icrs_scaled, &[ARCSEC; 5]).unwrap();
         assert!(sol.cam_from_icrs.angle_to(&truth) < 1e-12);

@@ -128,7 +128,9 @@ mod tests {
             Err(Error::InvalidParameter { field, .. }) if field == "matrix[1][2]"));
         assert!(matches!(quaternion_from_rotation_matrix(&(2.0 * Matrix3::identity())), Err(Error::NotARotation(_))));
         let reflection = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
-        assert!(matches!(quaternion_from_rotation_matrix(&reflection), Err(Error::NotARotation(m)) if m.contains("det")));
+        assert!(
+            matches!(quaternion_from_rotation_matrix(&reflection), Err(Error::NotARotation(m)) if m.contains("det"))
+        );
         let sheared = Matrix3::new(1.0, 1e-5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
         assert!(matches!(quaternion_from_rotation_matrix(&sheared), Err(Error::NotARotation(_))));
     }

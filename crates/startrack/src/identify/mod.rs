@@ -12,4 +12,4 @@ pub mod pattern_index;
 pub mod solver;
 
 pub use pattern_index::{IndexParams, PatternIndex, PatternRecord};
-pub use solver::{MatchedStar, Optics, Solution, SolveOutcome, SolveParams, Solver, binomial_tail};
+pub use solver::{MatchedStar, Optics, OpticsSigma, Solution, SolveOutcome, SolveParams, Solver, binomial_tail};

@@ -38,12 +38,7 @@ pub struct PatternGeometry {
 /// The geometry of the pattern formed by four directions (any non-zero length), or `None` if two of them
 /// coincide (an edge of zero length) or a value is not finite.
 pub fn pattern_geometry(v: &[Vector3<f64>; 4]) -> Option<PatternGeometry> {
-    let u = [
-        v[0].normalize(),
-        v[1].normalize(),
-        v[2].normalize(),
-        v[3].normalize(),
-    ];
+    let u = [v[0].normalize(), v[1].normalize(), v[2].normalize(), v[3].normalize()];
     let mut edges = [0.0f64; 6];
     let mut star_sum = [0.0f64; 4];
     for (k, &(i, j)) in EDGES.iter().enumerate() {
@@ -72,18 +67,9 @@ pub fn pattern_geometry(v: &[Vector3<f64>; 4]) -> Option<PatternGeometry> {
         return None;
     }
     let mut order = [0usize, 1, 2, 3];
-    order.sort_unstable_by(|&a, &b| {
-        dist[a]
-            .total_cmp(&dist[b])
-            .then(star_sum[a].total_cmp(&star_sum[b]))
-    });
+    order.sort_unstable_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(star_sum[a].total_cmp(&star_sum[b])));
     let angle = |chord: f64| 2.0 * (0.5 * chord).min(1.0).asin();
-    Some(PatternGeometry {
-        order,
-        ratios,
-        largest_edge_rad: angle(largest),
-        smallest_edge_rad: angle(smallest),
-    })
+    Some(PatternGeometry { order, ratios, largest_edge_rad: angle(largest), smallest_edge_rad: angle(smallest) })
 }
 
 /// The hash-table bin of each ratio for `bins` bins over `[0, 1]`.
@@ -100,11 +86,7 @@ pub fn ratio_bins(ratios: &[f64; 5], bins: u32) -> [u32; 5] {
 #[inline]
 pub fn bin_of(r: f64, bins: u32) -> u32 {
     let b = (r * f64::from(bins)).floor();
-    if b <= 0.0 {
-        0
-    } else {
-        (b as u32).min(bins - 1)
-    }
+    if b <= 0.0 { 0 } else { (b as u32).min(bins - 1) }
 }
 
 /// The hash of a key (five bins), reduced to `mask + 1` buckets (a power of two).

@@ -133,77 +133,36 @@ impl IndexParams {
     /// Checks every field, naming the first one out of range.
     pub fn validate(&self) -> Result<()> {
         let p = self;
-        let fov_ok =
-            |v: f64| v.is_finite() && (FOV_MIN_SUPPORTED_RAD..=FOV_MAX_SUPPORTED_RAD).contains(&v);
+        let fov_ok = |v: f64| v.is_finite() && (FOV_MIN_SUPPORTED_RAD..=FOV_MAX_SUPPORTED_RAD).contains(&v);
         if !fov_ok(p.fov_min_rad) {
-            return Err(Error::invalid(
-                "fov_min_rad",
-                p.fov_min_rad,
-                "finite, between 2 deg and 60 deg",
-            ));
+            return Err(Error::invalid("fov_min_rad", p.fov_min_rad, "finite, between 2 deg and 60 deg"));
         }
         if !(fov_ok(p.fov_max_rad) && p.fov_max_rad >= p.fov_min_rad) {
-            return Err(Error::invalid(
-                "fov_max_rad",
-                p.fov_max_rad,
-                "finite, >= fov_min_rad and <= 60 deg",
-            ));
+            return Err(Error::invalid("fov_max_rad", p.fov_max_rad, "finite, >= fov_min_rad and <= 60 deg"));
         }
         if !(p.scale_ratio.is_finite() && p.scale_ratio > 1.05 && p.scale_ratio <= 4.0) {
-            return Err(Error::invalid(
-                "scale_ratio",
-                p.scale_ratio,
-                "between 1.05 and 4",
-            ));
+            return Err(Error::invalid("scale_ratio", p.scale_ratio, "between 1.05 and 4"));
         }
         if !(p.pattern_fraction > 0.05 && p.pattern_fraction <= 1.0) {
-            return Err(Error::invalid(
-                "pattern_fraction",
-                p.pattern_fraction,
-                "in (0.05, 1]",
-            ));
+            return Err(Error::invalid("pattern_fraction", p.pattern_fraction, "in (0.05, 1]"));
         }
         if !(4..=12).contains(&p.stars_per_field) {
-            return Err(Error::invalid(
-                "stars_per_field",
-                p.stars_per_field,
-                "between 4 and 12",
-            ));
+            return Err(Error::invalid("stars_per_field", p.stars_per_field, "between 4 and 12"));
         }
         if !(p.lattice_oversampling.is_finite() && (1.0..=50.0).contains(&p.lattice_oversampling)) {
-            return Err(Error::invalid(
-                "lattice_oversampling",
-                p.lattice_oversampling,
-                "between 1 and 50",
-            ));
+            return Err(Error::invalid("lattice_oversampling", p.lattice_oversampling, "between 1 and 50"));
         }
         if !(4..=1000).contains(&p.ratio_bins) {
-            return Err(Error::invalid(
-                "ratio_bins",
-                p.ratio_bins,
-                "between 4 and 1000",
-            ));
+            return Err(Error::invalid("ratio_bins", p.ratio_bins, "between 4 and 1000"));
         }
         if !(p.min_separation_fraction >= 0.0 && p.min_separation_fraction < 0.5) {
-            return Err(Error::invalid(
-                "min_separation_fraction",
-                p.min_separation_fraction,
-                "in [0, 0.5)",
-            ));
+            return Err(Error::invalid("min_separation_fraction", p.min_separation_fraction, "in [0, 0.5)"));
         }
         if p.density_cap < p.stars_per_field || p.density_cap > 10_000 {
-            return Err(Error::invalid(
-                "density_cap",
-                p.density_cap,
-                "between stars_per_field and 10000",
-            ));
+            return Err(Error::invalid("density_cap", p.density_cap, "between stars_per_field and 10000"));
         }
         if p.mag_limit_v.is_nan() {
-            return Err(Error::invalid(
-                "mag_limit_v",
-                p.mag_limit_v,
-                "a number (infinity: no limit)",
-            ));
+            return Err(Error::invalid("mag_limit_v", p.mag_limit_v, "a number (infinity: no limit)"));
         }
         Ok(())
     }
@@ -264,9 +223,7 @@ fn fibonacci_sphere(n: usize) -> impl Iterator<Item = Vector3<f64>> {
 /// Catalog indices in brightness order (V, then index), restricted to `V <= mag_limit_v`.
 fn by_brightness(catalog: &Catalog, mag_limit_v: f64) -> Vec<usize> {
     let mags = catalog.mag_v();
-    let mut idx: Vec<usize> = (0..catalog.len())
-        .filter(|&i| f64::from(mags[i]) <= mag_limit_v)
-        .collect();
+    let mut idx: Vec<usize> = (0..catalog.len()).filter(|&i| f64::from(mags[i]) <= mag_limit_v).collect();
     idx.sort_unstable_by(|&a, &b| mags[a].total_cmp(&mags[b]).then(a.cmp(&b)));
     idx
 }
@@ -333,12 +290,7 @@ impl PatternIndex {
                     for b in a + 1..n {
                         for c in b + 1..n {
                             for d in c + 1..n {
-                                let mut ids = [
-                                    field[a] as u32,
-                                    field[b] as u32,
-                                    field[c] as u32,
-                                    field[d] as u32,
-                                ];
+                                let mut ids = [field[a] as u32, field[b] as u32, field[c] as u32, field[d] as u32];
                                 ids.sort_unstable();
                                 if seen.insert(ids) {
                                     raw.push((ids, s as u16));
@@ -352,12 +304,7 @@ impl PatternIndex {
         // 3. Records.
         let mut records = Vec::with_capacity(raw.len());
         for (ids, scale) in &raw {
-            let v = [
-                v_all[ids[0] as usize],
-                v_all[ids[1] as usize],
-                v_all[ids[2] as usize],
-                v_all[ids[3] as usize],
-            ];
+            let v = [v_all[ids[0] as usize], v_all[ids[1] as usize], v_all[ids[2] as usize], v_all[ids[3] as usize]];
             let Some(g) = pattern_geometry(&v) else {
                 continue;
             };
@@ -378,12 +325,7 @@ impl PatternIndex {
                 stars[k] = star_slot[cat] as u16;
             }
             let ratios = g.ratios.map(ratio_to_u16);
-            records.push(PatternRecord {
-                stars,
-                ratios,
-                scale: *scale,
-                largest_edge_rad: g.largest_edge_rad as f32,
-            });
+            records.push(PatternRecord { stars, ratios, scale: *scale, largest_edge_rad: g.largest_edge_rad as f32 });
         }
         Self::assemble(catalog, *params, scales_rad, pattern_stars, records)
     }
@@ -411,10 +353,7 @@ impl PatternIndex {
         for k in 1..bucket_start.len() {
             bucket_start[k] += bucket_start[k - 1];
         }
-        let pattern_star_v = pattern_stars
-            .iter()
-            .map(|&i| catalog.v_icrs()[i as usize])
-            .collect();
+        let pattern_star_v = pattern_stars.iter().map(|&i| catalog.v_icrs()[i as usize]).collect();
         Ok(PatternIndex {
             params,
             catalog_checksum: catalog.params().payload_checksum,
@@ -528,12 +467,7 @@ impl PatternIndex {
         b.extend_from_slice(&self.catalog_checksum.to_le_bytes());
         b.extend_from_slice(&self.catalog_star_count.to_le_bytes());
         b.extend_from_slice(&(self.scales_rad.len() as u32).to_le_bytes());
-        for v in [
-            p.fov_min_rad,
-            p.fov_max_rad,
-            p.scale_ratio,
-            p.pattern_fraction,
-        ] {
+        for v in [p.fov_min_rad, p.fov_max_rad, p.scale_ratio, p.pattern_fraction] {
             b.extend_from_slice(&v.to_le_bytes());
         }
         b.extend_from_slice(&p.stars_per_field.to_le_bytes());
@@ -557,10 +491,8 @@ impl PatternIndex {
     /// Errors: [`Error::CatalogFile`] naming the path when it cannot be written.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_bytes()).map_err(|e| Error::CatalogFile {
-            path: path.display().to_string(),
-            reason: format!("cannot write: {e}"),
-        })
+        std::fs::write(path, self.to_bytes())
+            .map_err(|e| Error::CatalogFile { path: path.display().to_string(), reason: format!("cannot write: {e}") })
     }
 
     /// Reads an index file built from `catalog`.
@@ -575,10 +507,7 @@ impl PatternIndex {
                 std::io::ErrorKind::NotFound => "no such file".to_string(),
                 _ => format!("cannot read: {e}"),
             };
-            Error::CatalogFile {
-                path: name.clone(),
-                reason,
-            }
+            Error::CatalogFile { path: name.clone(), reason }
         })?;
         Self::from_bytes_named(&bytes, &name, catalog)
     }
@@ -595,40 +524,23 @@ impl PatternIndex {
     /// of range, bucket offsets not increasing or not ending at the pattern count, star references out of range,
     /// a non-finite or non-positive largest edge.
     pub fn from_bytes_named(bytes: &[u8], name: &str, catalog: &Catalog) -> Result<Self> {
-        let fail = |reason: String| Error::CatalogFile {
-            path: name.to_string(),
-            reason,
-        };
+        let fail = |reason: String| Error::CatalogFile { path: name.to_string(), reason };
         if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
             if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
-                return Err(fail(format!(
-                    "truncated: {} bytes, shorter than the header",
-                    bytes.len()
-                )));
+                return Err(fail(format!("truncated: {} bytes, shorter than the header", bytes.len())));
             }
-            return Err(fail(
-                "wrong magic number: not a startrack pattern index".to_string(),
-            ));
+            return Err(fail("wrong magic number: not a startrack pattern index".to_string()));
         }
         if bytes.len() < 12 {
-            return Err(fail(format!(
-                "truncated: {} bytes, shorter than the header",
-                bytes.len()
-            )));
+            return Err(fail(format!("truncated: {} bytes, shorter than the header", bytes.len())));
         }
-        let u32_at =
-            |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
         let version = u32_at(8);
         if version != FORMAT_VERSION {
-            return Err(fail(format!(
-                "unsupported format version {version} (this reader supports {FORMAT_VERSION})"
-            )));
+            return Err(fail(format!("unsupported format version {version} (this reader supports {FORMAT_VERSION})")));
         }
         if bytes.len() < HEADER_SIZE {
-            return Err(fail(format!(
-                "truncated: {} bytes, shorter than the {HEADER_SIZE}-byte header",
-                bytes.len()
-            )));
+            return Err(fail(format!("truncated: {} bytes, shorter than the {HEADER_SIZE}-byte header", bytes.len())));
         }
         let u64_at = |o: usize| {
             let mut a = [0u8; 8];
@@ -637,16 +549,11 @@ impl PatternIndex {
         };
         let f64_at = |o: usize| f64::from_bits(u64_at(o));
         if u32_at(12) as usize != HEADER_SIZE {
-            return Err(fail(format!(
-                "header size {}, expected {HEADER_SIZE}",
-                u32_at(12)
-            )));
+            return Err(fail(format!("header size {}, expected {HEADER_SIZE}", u32_at(12))));
         }
         let catalog_checksum = u64_at(16);
         let catalog_star_count = u32_at(24);
-        if catalog_checksum != catalog.params().payload_checksum
-            || catalog_star_count as usize != catalog.len()
-        {
+        if catalog_checksum != catalog.params().payload_checksum || catalog_star_count as usize != catalog.len() {
             return Err(fail(format!(
                 "built from another catalog (checksum {catalog_checksum:#018x}, {catalog_star_count} stars; this \
                  catalog: {:#018x}, {} stars): rebuild the index",
@@ -667,22 +574,16 @@ impl PatternIndex {
             density_cap: u32_at(88),
             mag_limit_v: f64_at(104),
         };
-        params
-            .validate()
-            .map_err(|e| fail(format!("bad build parameters: {e}")))?;
+        params.validate().map_err(|e| fail(format!("bad build parameters: {e}")))?;
         let n_ps = u32_at(92) as usize;
         let n_buckets = u32_at(96) as usize;
         let n_patterns = u32_at(100) as usize;
         let payload_checksum = u64_at(112);
         if n_scales == 0 || n_scales > MAX_SCALES {
-            return Err(fail(format!(
-                "n_scales = {n_scales}, must be 1 to {MAX_SCALES}"
-            )));
+            return Err(fail(format!("n_scales = {n_scales}, must be 1 to {MAX_SCALES}")));
         }
         if !n_buckets.is_power_of_two() {
-            return Err(fail(format!(
-                "n_buckets = {n_buckets} is not a power of two"
-            )));
+            return Err(fail(format!("n_buckets = {n_buckets} is not a power of two")));
         }
         if n_ps > usize::from(u16::MAX) {
             return Err(fail(format!("n_pattern_stars = {n_ps} exceeds 65535")));
@@ -693,15 +594,8 @@ impl PatternIndex {
             + 4 * (n_buckets as u64 + 1)
             + RECORD_SIZE as u64 * n_patterns as u64;
         if expected != bytes.len() as u64 {
-            let what = if expected > bytes.len() as u64 {
-                "truncated"
-            } else {
-                "trailing bytes"
-            };
-            return Err(fail(format!(
-                "{what}: header implies {expected} bytes, file has {}",
-                bytes.len()
-            )));
+            let what = if expected > bytes.len() as u64 { "truncated" } else { "trailing bytes" };
+            return Err(fail(format!("{what}: header implies {expected} bytes, file has {}", bytes.len())));
         }
         let payload = &bytes[HEADER_SIZE..];
         let actual = fnv1a64(payload);
@@ -725,10 +619,7 @@ impl PatternIndex {
             let s = u32_at(o);
             o += 4;
             if s as usize >= catalog.len() {
-                return Err(fail(format!(
-                    "pattern star refers to catalog index {s}, catalog has {}",
-                    catalog.len()
-                )));
+                return Err(fail(format!("pattern star refers to catalog index {s}, catalog has {}", catalog.len())));
             }
             pattern_stars.push(s);
         }
@@ -736,18 +627,13 @@ impl PatternIndex {
         for k in 0..=n_buckets {
             let s = u32_at(o);
             o += 4;
-            if (k == 0 && s != 0)
-                || bucket_start.last().is_some_and(|&p| s < p)
-                || s as usize > n_patterns
-            {
+            if (k == 0 && s != 0) || bucket_start.last().is_some_and(|&p| s < p) || s as usize > n_patterns {
                 return Err(fail(format!("bucket offset {k} = {s} is out of order")));
             }
             bucket_start.push(s);
         }
         if bucket_start.last().copied() != Some(n_patterns as u32) {
-            return Err(fail(
-                "bucket offsets do not end at the pattern count".to_string(),
-            ));
+            return Err(fail("bucket offsets do not end at the pattern count".to_string()));
         }
         let u16_at = |o: usize| u16::from_le_bytes([bytes[o], bytes[o + 1]]);
         let mut records = Vec::with_capacity(n_patterns);
@@ -756,9 +642,7 @@ impl PatternIndex {
             for (k, s) in stars.iter_mut().enumerate() {
                 *s = u16_at(o + 2 * k);
                 if usize::from(*s) >= n_ps {
-                    return Err(fail(format!(
-                        "pattern {i} refers to pattern star {s}, there are {n_ps}"
-                    )));
+                    return Err(fail(format!("pattern {i} refers to pattern star {s}, there are {n_ps}")));
                 }
             }
             let mut ratios = [0u16; 5];
@@ -766,27 +650,14 @@ impl PatternIndex {
                 *r = u16_at(o + 8 + 2 * k);
             }
             let scale = u16_at(o + 18);
-            let largest_edge_rad =
-                f32::from_le_bytes([bytes[o + 20], bytes[o + 21], bytes[o + 22], bytes[o + 23]]);
-            if usize::from(scale) >= n_scales
-                || !(largest_edge_rad.is_finite() && largest_edge_rad > 0.0)
-            {
-                return Err(fail(format!(
-                    "pattern {i}: scale {scale} or largest edge {largest_edge_rad} invalid"
-                )));
+            let largest_edge_rad = f32::from_le_bytes([bytes[o + 20], bytes[o + 21], bytes[o + 22], bytes[o + 23]]);
+            if usize::from(scale) >= n_scales || !(largest_edge_rad.is_finite() && largest_edge_rad > 0.0) {
+                return Err(fail(format!("pattern {i}: scale {scale} or largest edge {largest_edge_rad} invalid")));
             }
-            records.push(PatternRecord {
-                stars,
-                ratios,
-                scale,
-                largest_edge_rad,
-            });
+            records.push(PatternRecord { stars, ratios, scale, largest_edge_rad });
             o += RECORD_SIZE;
         }
-        let pattern_star_v = pattern_stars
-            .iter()
-            .map(|&i| catalog.v_icrs()[i as usize])
-            .collect();
+        let pattern_star_v = pattern_stars.iter().map(|&i| catalog.v_icrs()[i as usize]).collect();
         Ok(PatternIndex {
             params,
             catalog_checksum,

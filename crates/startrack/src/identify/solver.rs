@@ -122,50 +122,26 @@ impl SolveParams {
     /// Checks every field, naming the first one out of range.
     pub fn validate(&self) -> Result<()> {
         if !(4..=100).contains(&self.pattern_checking_stars) {
-            return Err(Error::invalid(
-                "pattern_checking_stars",
-                self.pattern_checking_stars,
-                "between 4 and 100",
-            ));
+            return Err(Error::invalid("pattern_checking_stars", self.pattern_checking_stars, "between 4 and 100"));
         }
         if !(self.pattern_tolerance > 0.0 && self.pattern_tolerance <= 0.1) {
-            return Err(Error::invalid(
-                "pattern_tolerance",
-                self.pattern_tolerance,
-                "in (0, 0.1]",
-            ));
+            return Err(Error::invalid("pattern_tolerance", self.pattern_tolerance, "in (0, 0.1]"));
         }
         if !(self.match_radius_frac > 0.0 && self.match_radius_frac <= 0.1) {
-            return Err(Error::invalid(
-                "match_radius_frac",
-                self.match_radius_frac,
-                "in (0, 0.1]",
-            ));
+            return Err(Error::invalid("match_radius_frac", self.match_radius_frac, "in (0, 0.1]"));
         }
         if !(self.false_match_threshold > 0.0 && self.false_match_threshold <= 1.0) {
-            return Err(Error::invalid(
-                "false_match_threshold",
-                self.false_match_threshold,
-                "in (0, 1]",
-            ));
+            return Err(Error::invalid("false_match_threshold", self.false_match_threshold, "in (0, 1]"));
         }
         if !(self.verification_stars_factor >= 0.5 && self.verification_stars_factor <= 100.0) {
-            return Err(Error::invalid(
-                "verification_stars_factor",
-                self.verification_stars_factor,
-                "in [0.5, 100]",
-            ));
+            return Err(Error::invalid("verification_stars_factor", self.verification_stars_factor, "in [0.5, 100]"));
         }
         if self.max_centroids < 4 {
             return Err(Error::invalid("max_centroids", self.max_centroids, ">= 4"));
         }
         crate::error::require_positive("default_sigma_px", self.default_sigma_px)?;
         if self.mag_limit_v.is_nan() {
-            return Err(Error::invalid(
-                "mag_limit_v",
-                self.mag_limit_v,
-                "a number (infinity: no limit)",
-            ));
+            return Err(Error::invalid("mag_limit_v", self.mag_limit_v, "a number (infinity: no limit)"));
         }
         Ok(())
     }
@@ -208,6 +184,8 @@ pub struct Solution {
     pub fov_x_rad: f64,
     /// FOV across the frame's height, radians.
     pub fov_y_rad: f64,
+    /// 1-sigma uncertainties of the estimated optics (FOV mode), from the final fit; all 0 with a camera.
+    pub optics_sigma: OpticsSigma,
     /// The identified stars (centroid order).
     pub matches: Vec<MatchedStar>,
     /// `sqrt(mean(residual^2))` over the matches, radians.
@@ -218,6 +196,24 @@ pub struct Solution {
     pub candidates_tried: usize,
     /// Image patterns formed.
     pub patterns_tried: usize,
+}
+
+/// 1-sigma uncertainties of the optics estimated in FOV mode: the inverse of the Gauss-Newton normal matrix of
+/// the final fit in `(w, F, k1)` (`k1` only when kept), scaled by the residual variance per degree of freedom
+/// `chi^2 / (2 N - p)` (the centroids' own scatter, so a frame with poor centroids reports a wide FOV), and
+/// propagated to the FOVs through the camera model's edge-to-edge angle. Attitude and focal length are fitted
+/// jointly, so a field whose stars crowd one side of the frame reports the larger uncertainty it has. All fields
+/// are 0 when the camera was given (nothing estimated) and when the fit has no spare degrees of freedom.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OpticsSigma {
+    /// Focal length, pixels.
+    pub focal_length_px: f64,
+    /// Radial distortion `k1` (0 when `k1` was not fitted).
+    pub distortion_k1: f64,
+    /// FOV across the width, radians.
+    pub fov_x_rad: f64,
+    /// FOV across the height, radians.
+    pub fov_y_rad: f64,
 }
 
 /// The result of a solve: failing to identify is an outcome, not an error.
@@ -447,28 +443,16 @@ impl Solver {
     ) -> Result<SolveOutcome> {
         params.validate()?;
         if index.catalog_checksum() != catalog.params().payload_checksum {
-            return Err(Error::invalid(
-                "index",
-                "built from another catalog",
-                "an index built from this catalog",
-            ));
+            return Err(Error::invalid("index", "built from another catalog", "an index built from this catalog"));
         }
         for (i, p) in xy_px.iter().enumerate() {
             if !(p[0].is_finite() && p[1].is_finite()) {
-                return Err(Error::invalid(
-                    format!("xy_px[{i}]"),
-                    format!("({}, {})", p[0], p[1]),
-                    "finite",
-                ));
+                return Err(Error::invalid(format!("xy_px[{i}]"), format!("({}, {})", p[0], p[1]), "finite"));
             }
         }
         if let Some(s) = sigma_px {
             if s.len() != xy_px.len() {
-                return Err(Error::Shape(format!(
-                    "sigma_px has {} values for {} centroids",
-                    s.len(),
-                    xy_px.len()
-                )));
+                return Err(Error::Shape(format!("sigma_px has {} values for {} centroids", s.len(), xy_px.len())));
             }
             for (i, &v) in s.iter().enumerate() {
                 crate::error::require_positive(&format!("sigma_px[{i}]"), v)?;
@@ -487,31 +471,16 @@ impl Solver {
                     known: true,
                 }
             }
-            Optics::Fov {
-                width_px,
-                height_px,
-                fov_estimate_rad,
-                fov_max_error_rad,
-            } => {
+            Optics::Fov { width_px, height_px, fov_estimate_rad, fov_max_error_rad } => {
                 if width_px == 0 || height_px == 0 {
-                    return Err(Error::invalid(
-                        "image size",
-                        format!("{width_px} x {height_px}"),
-                        "> 0 pixels",
-                    ));
+                    return Err(Error::invalid("image size", format!("{width_px} x {height_px}"), "> 0 pixels"));
                 }
                 let lo = super::pattern_index::FOV_MIN_SUPPORTED_RAD;
                 let hi = super::pattern_index::FOV_MAX_SUPPORTED_RAD;
                 if !(fov_estimate_rad.is_finite() && (lo..=hi).contains(&fov_estimate_rad)) {
-                    return Err(Error::invalid(
-                        "fov_estimate_deg",
-                        fov_estimate_rad / DEG,
-                        "between 2 and 60",
-                    ));
+                    return Err(Error::invalid("fov_estimate_deg", fov_estimate_rad / DEG, "between 2 and 60"));
                 }
-                if !(fov_max_error_rad.is_finite()
-                    && fov_max_error_rad >= 0.0
-                    && fov_max_error_rad < fov_estimate_rad)
+                if !(fov_max_error_rad.is_finite() && fov_max_error_rad >= 0.0 && fov_max_error_rad < fov_estimate_rad)
                 {
                     return Err(Error::invalid(
                         "fov_max_error_deg",
@@ -542,8 +511,8 @@ impl Solver {
         self.outside.clear();
         // Cells at least one match radius wide (neighbour queries look one cell around), at most 48 per side so
         // that clearing the grid stays cheap.
-        let r_grid = (params.match_radius_frac * frame.width.max(frame.height))
-            .max(frame.width.max(frame.height) / 48.0);
+        let r_grid =
+            (params.match_radius_frac * frame.width.max(frame.height)).max(frame.width.max(frame.height) / 48.0);
         self.grid_centroids(xy, &frame, r_grid);
         // Rays.
         match optics {
@@ -552,17 +521,10 @@ impl Solver {
             }
             Optics::Fov { .. } => {
                 self.rays.clear();
-                self.rays.extend(
-                    xy.iter()
-                        .map(|&p| pinhole_ray(p, frame.center, frame.f_est)),
-                );
+                self.rays.extend(xy.iter().map(|&p| pinhole_ray(p, frame.center, frame.f_est)));
             }
         }
-        let usable = self
-            .rays
-            .iter()
-            .filter(|v| v.iter().all(|c| c.is_finite()))
-            .count();
+        let usable = self.rays.iter().filter(|v| v.iter().all(|c| c.is_finite())).count();
         if usable < 4 {
             return Ok(SolveOutcome::TooFewStars { got: usable });
         }
@@ -574,28 +536,18 @@ impl Solver {
             .hypot(frame.center[1].max(frame.height - frame.center[1]));
         let rel_range = frame.f_hi / frame.f_lo - 1.0;
         let wide = !frame.known && rel_range > 0.1;
-        let tol_focal = if frame.known || wide {
-            0.0
-        } else {
-            rel_range * (half_diag / frame.f_lo).powi(2)
-        };
+        let tol_focal = if frame.known || wide { 0.0 } else { rel_range * (half_diag / frame.f_lo).powi(2) };
         if wide {
             self.rays_lo.clear();
-            self.rays_lo
-                .extend(xy.iter().map(|&p| pinhole_ray(p, frame.center, frame.f_lo)));
+            self.rays_lo.extend(xy.iter().map(|&p| pinhole_ray(p, frame.center, frame.f_lo)));
             self.rays_hi.clear();
-            self.rays_hi
-                .extend(xy.iter().map(|&p| pinhole_ray(p, frame.center, frame.f_hi)));
+            self.rays_hi.extend(xy.iter().map(|&p| pinhole_ray(p, frame.center, frame.f_hi)));
         }
 
-        let largest_disc = index.scales_rad().iter().fold(0.0f64, |a, &s| a.max(s))
-            * index.params().pattern_fraction;
+        let largest_disc = index.scales_rad().iter().fold(0.0f64, |a, &s| a.max(s)) * index.params().pattern_fraction;
         let smallest_sep = index.params().min_separation_fraction
             * index.params().pattern_fraction
-            * index
-                .scales_rad()
-                .iter()
-                .fold(f64::INFINITY, |a, &s| a.min(s));
+            * index.scales_rad().iter().fold(f64::INFINITY, |a, &s| a.min(s));
         let r_match_px = params.match_radius_frac * frame.width.max(frame.height);
         let bins = index.params().ratio_bins;
         let tol = params.pattern_tolerance + tol_focal;
@@ -634,9 +586,7 @@ impl Solver {
                                 }
                             }
                         }
-                        if min_largest > largest_disc * 1.02
-                            || g.smallest_edge_rad < 0.5 * smallest_sep
-                        {
+                        if min_largest > largest_disc * 1.02 || g.smallest_edge_rad < 0.5 * smallest_sep {
                             continue;
                         }
                         patterns += 1;
@@ -677,15 +627,12 @@ impl Solver {
                         for r in 0..n_ranges {
                             let (s0, s1) = self.ranges[r];
                             for rec in &records[s0 as usize..s1 as usize] {
-                                if !(0..5)
-                                    .all(|q| rec.ratios[q] >= q_lo[q] && rec.ratios[q] <= q_hi[q])
-                                {
+                                if !(0..5).all(|q| rec.ratios[q] >= q_lo[q] && rec.ratios[q] <= q_hi[q]) {
                                     continue;
                                 }
                                 tried += 1;
                                 if let Some(ver) = self.test_candidate(
-                                    catalog, index, rec, &g.order, &ids, xy, &frame, optics,
-                                    params, r_match_px,
+                                    catalog, index, rec, &g.order, &ids, xy, &frame, optics, params, r_match_px,
                                 )? {
                                     // Accept only if the chance that any of the `tried` candidates so far is a
                                     // false match of this quality stays below the threshold (Bonferroni).
@@ -693,8 +640,7 @@ impl Solver {
                                         continue;
                                     }
                                     let sol = self.refine(
-                                        catalog, xy, sigma_px, &frame, optics, params, r_match_px,
-                                        ver, tried, patterns,
+                                        catalog, xy, sigma_px, &frame, optics, params, r_match_px, ver, tried, patterns,
                                     )?;
                                     if let Some(sol) = sol {
                                         return Ok(SolveOutcome::Solved(Box::new(sol)));
@@ -716,11 +662,7 @@ impl Solver {
     fn camera_for(frame: &Frame, optics: Optics<'_>, f: f64, k1: f64) -> Result<Option<Camera>> {
         match optics {
             Optics::Camera(_) => Ok(None),
-            Optics::Fov {
-                width_px,
-                height_px,
-                ..
-            } => {
+            Optics::Fov { width_px, height_px, .. } => {
                 let mut p = CameraParams::pinhole(width_px, height_px, f);
                 p.principal_point_px = frame.center;
                 p.distortion.k1 = k1;
@@ -753,12 +695,7 @@ impl Solver {
             sv[usize::from(rec.stars[2])],
             sv[usize::from(rec.stars[3])],
         ];
-        let px = [
-            xy[ids[order[0]]],
-            xy[ids[order[1]]],
-            xy[ids[order[2]]],
-            xy[ids[order[3]]],
-        ];
+        let px = [xy[ids[order[0]]], xy[ids[order[1]]], xy[ids[order[2]]], xy[ids[order[3]]]];
         let cat_sum = edge_sum(&cat);
         let mut f = frame.f_est;
         let mut img = [Vector3::zeros(); 4];
@@ -805,9 +742,7 @@ impl Solver {
         if kk < self.field.len() {
             let mags = catalog.mag_v();
             self.field.select_nth_unstable_by(kk - 1, |a, b| {
-                mags[a.catalog_index]
-                    .total_cmp(&mags[b.catalog_index])
-                    .then(a.catalog_index.cmp(&b.catalog_index))
+                mags[a.catalog_index].total_cmp(&mags[b.catalog_index]).then(a.catalog_index.cmp(&b.catalog_index))
             });
         }
         let r2 = r_match_px * r_match_px;
@@ -822,11 +757,7 @@ impl Solver {
         }
         let p = (kk as f64 * std::f64::consts::PI * r2 / (frame.width * frame.height)).min(1.0);
         let p_false = binomial_tail(n.saturating_sub(4), p, matches - 4);
-        if p_false < params.false_match_threshold {
-            Ok(Some(Verified { q, f, p_false }))
-        } else {
-            Ok(None)
-        }
+        if p_false < params.false_match_threshold { Ok(Some(Verified { q, f, p_false })) } else { Ok(None) }
     }
 
     /// Fills `self.cone` with the catalog stars within the field cone at `(q, f)` (widened by 3 % when `wide`, so
@@ -850,14 +781,9 @@ impl Solver {
                 (dx.hypot(dy) / f).atan()
             }
         };
-        let radius =
-            half_angle * if wide { 1.03 } else { 1.0 } + crate::field::FIELD_CONE_MARGIN_RAD;
+        let radius = half_angle * if wide { 1.03 } else { 1.0 } + crate::field::FIELD_CONE_MARGIN_RAD;
         self.cone_all.clear();
-        catalog.stars_in_cone(
-            &q.inverse_transform_vector(&Vector3::z()),
-            radius,
-            &mut self.cone_all,
-        )?;
+        catalog.stars_in_cone(&q.inverse_transform_vector(&Vector3::z()), radius, &mut self.cone_all)?;
         let mags = catalog.mag_v();
         self.cone_all.retain(|&i| f64::from(mags[i]) <= mag_limit_v);
         Ok(())
@@ -865,14 +791,7 @@ impl Solver {
 
     /// Projects the stars of `self.cone_all` at `(q, f)` into `self.field` (unsorted), keeping those on the sensor.
     /// (The same projection as [`crate::field`], without its brightness sort, which the hot path does not need.)
-    fn project(
-        &mut self,
-        catalog: &Catalog,
-        frame: &Frame,
-        optics: Optics<'_>,
-        q: &UnitQuaternion<f64>,
-        f: f64,
-    ) {
+    fn project(&mut self, catalog: &Catalog, frame: &Frame, optics: Optics<'_>, q: &UnitQuaternion<f64>, f: f64) {
         let rot = q.to_rotation_matrix();
         self.field.clear();
         let v_all = catalog.v_icrs();
@@ -892,11 +811,7 @@ impl Solver {
                     [frame.center[0] + f * s * ux, frame.center[1] + f * s * uy]
                 }
             };
-            if pixel[0] >= 0.0
-                && pixel[1] >= 0.0
-                && pixel[0] < frame.width
-                && pixel[1] < frame.height
-            {
+            if pixel[0] >= 0.0 && pixel[1] >= 0.0 && pixel[0] < frame.width && pixel[1] < frame.height {
                 self.field.push(FieldStar {
                     catalog_index: i,
                     hip: catalog.hip()[i],
@@ -913,11 +828,7 @@ impl Solver {
     fn grid_centroids(&mut self, xy: &[[f64; 2]], frame: &Frame, cell_px: f64) {
         let nx = ((frame.width / cell_px).ceil() as usize).clamp(1, 4096);
         let ny = ((frame.height / cell_px).ceil() as usize).clamp(1, 4096);
-        self.grid = Grid {
-            nx,
-            ny,
-            cell_px: (frame.width / nx as f64).max(frame.height / ny as f64),
-        };
+        self.grid = Grid { nx, ny, cell_px: (frame.width / nx as f64).max(frame.height / ny as f64) };
         self.cell_head.clear();
         self.cell_head.resize(nx * ny, u32::MAX);
         self.cell_next.clear();
@@ -941,13 +852,7 @@ impl Solver {
 
     /// The nearest of the first `limit` centroids within `sqrt(r2)` px of `p` (`r2` at most the grid cell squared).
     #[inline]
-    fn nearest_centroid(
-        &self,
-        xy: &[[f64; 2]],
-        limit: usize,
-        p: [f64; 2],
-        r2: f64,
-    ) -> Option<usize> {
+    fn nearest_centroid(&self, xy: &[[f64; 2]], limit: usize, p: [f64; 2], r2: f64) -> Option<usize> {
         let mut best = None;
         let mut best_d = r2;
         self.for_near(p, |c| {
@@ -955,10 +860,7 @@ impl Solver {
                 return;
             }
             let d = (xy[c][0] - p[0]).powi(2) + (xy[c][1] - p[1]).powi(2);
-            if d < best_d
-                || (d == best_d && best.is_some_and(|b| c < b))
-                || (d == best_d && best.is_none())
-            {
+            if d < best_d || (d == best_d && best.is_some_and(|b| c < b)) || (d == best_d && best.is_none()) {
                 best_d = d;
                 best = Some(c);
             }
@@ -1028,11 +930,7 @@ impl Solver {
                 }
                 self.match_cat.clear();
                 for &s in &self.match_of {
-                    self.match_cat.push(if s == usize::MAX {
-                        usize::MAX
-                    } else {
-                        self.field[s].catalog_index
-                    });
+                    self.match_cat.push(if s == usize::MAX { usize::MAX } else { self.field[s].catalog_index });
                 }
                 // Converged: the same matches, and a focal length that no longer moves (the focal length and the
                 // attitude are fitted in turn, each from the other's last value).
@@ -1058,8 +956,7 @@ impl Solver {
                 if !frame.known {
                     let fit_k1 = pass == 1;
                     let k1 = self.k1;
-                    let (mut jtj, mut jtr, _) =
-                        self.normal_equations(xy, frame.center, f, k1, fit_k1);
+                    let (mut jtj, mut jtr, _) = self.normal_equations(xy, frame.center, f, k1, fit_k1);
                     if !fit_k1 {
                         jtj[(4, 4)] = 1.0;
                         jtr[4] = 0.0;
@@ -1090,8 +987,7 @@ impl Solver {
                         continue;
                     }
                     self.obs.push(ray);
-                    self.refv
-                        .push(catalog.v_icrs()[self.field[s].catalog_index]);
+                    self.refv.push(catalog.v_icrs()[self.field[s].catalog_index]);
                     let sp = sigma_px.map_or(params.default_sigma_px, |s| s[c]);
                     self.sig.push(sp / f);
                 }
@@ -1171,6 +1067,7 @@ impl Solver {
         // The angle between the rays of opposite edge midpoints (the camera's definition; for a pinhole
         // `2 atan(W / 2F)`), with the fitted distortion in FOV mode.
         let (fov_x_rad, fov_y_rad) = (cam.fov_x_rad(), cam.fov_y_rad());
+        let optics_sigma = if frame.known { OpticsSigma::default() } else { self.optics_sigma(xy, frame, optics, f) };
         Ok(Some(Solution {
             cam_from_icrs: q,
             pointing: pointing_from_cam_from_icrs(&q),
@@ -1180,12 +1077,56 @@ impl Solver {
             distortion_k1: if frame.known { 0.0 } else { self.k1 },
             fov_x_rad,
             fov_y_rad,
+            optics_sigma,
             matches,
             rms_residual_rad,
             false_match_probability: ver.p_false,
             candidates_tried: tried,
             patterns_tried: patterns,
         }))
+    }
+
+    /// [`OpticsSigma`] of the final FOV-mode fit at `(f, self.k1)` over the final matches (`self.field` projected at
+    /// the final attitude).
+    fn optics_sigma(&self, xy: &[[f64; 2]], frame: &Frame, optics: Optics<'_>, f: f64) -> OpticsSigma {
+        let with_k1 = self.k1 != 0.0;
+        let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1);
+        let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
+        let n_par = if with_k1 { 5 } else { 4 };
+        if !with_k1 {
+            jtj[(4, 4)] = 1.0; // pinned: no k1 column
+        }
+        let Some(inv) = (n_obs > n_par).then(|| jtj.try_inverse()).flatten() else {
+            return OpticsSigma::default();
+        };
+        let cov = inv * (chi2 / (n_obs - n_par) as f64);
+        let var_f = cov[(3, 3)].max(0.0);
+        let var_k = if with_k1 { cov[(4, 4)].max(0.0) } else { 0.0 };
+        // d(FOV)/d(F, k1) by central differences of the camera model (steps far inside the sigmas, far above
+        // rounding); a perturbed model the camera refuses contributes nothing.
+        let fov_at = |df: f64, dk: f64| -> Option<(f64, f64)> {
+            match Self::camera_for(frame, optics, f + df, self.k1 + dk) {
+                Ok(Some(c)) => Some((c.fov_x_rad(), c.fov_y_rad())),
+                _ => None,
+            }
+        };
+        let grad = |h: f64, along_f: bool| -> (f64, f64) {
+            let (a, b) = if along_f { (fov_at(h, 0.0), fov_at(-h, 0.0)) } else { (fov_at(0.0, h), fov_at(0.0, -h)) };
+            match (a, b) {
+                (Some(a), Some(b)) => ((a.0 - b.0) / (2.0 * h), (a.1 - b.1) / (2.0 * h)),
+                _ => (0.0, 0.0),
+            }
+        };
+        let gf = grad(1e-4 * f, true);
+        let gk = if with_k1 { grad(1e-4, false) } else { (0.0, 0.0) };
+        let cfk = if with_k1 { cov[(3, 4)] } else { 0.0 };
+        let var_fov = |a: f64, b: f64| (a * a * var_f + 2.0 * a * b * cfk + b * b * var_k).max(0.0);
+        OpticsSigma {
+            focal_length_px: var_f.sqrt(),
+            distortion_k1: var_k.sqrt(),
+            fov_x_rad: var_fov(gf.0, gk.0).sqrt(),
+            fov_y_rad: var_fov(gf.1, gk.1).sqrt(),
+        }
     }
 
     /// Gauss-Newton normal equations `(J^T J, J^T r, r^T r)` of the FOV-mode model (pixel residuals of the matched
@@ -1225,19 +1166,12 @@ impl Solver {
                 0.0,
             );
             let jw = -(dd * d * v.cross_matrix()) * f;
-            let (jk_x, jk_y) = if with_k1 {
-                (f * rho2 * ux, f * rho2 * uy)
-            } else {
-                (0.0, 0.0)
-            };
+            let (jk_x, jk_y) = if with_k1 { (f * rho2 * ux, f * rho2 * uy) } else { (0.0, 0.0) };
             let rows = [
                 nalgebra::Vector5::new(jw[(0, 0)], jw[(0, 1)], jw[(0, 2)], sc * ux, jk_x),
                 nalgebra::Vector5::new(jw[(1, 0)], jw[(1, 1)], jw[(1, 2)], sc * uy, jk_y),
             ];
-            let res = [
-                xy[c][0] - center[0] - f * sc * ux,
-                xy[c][1] - center[1] - f * sc * uy,
-            ];
+            let res = [xy[c][0] - center[0] - f * sc * ux, xy[c][1] - center[1] - f * sc * uy];
             for (row, r) in rows.iter().zip(res) {
                 jtj += row * row.transpose();
                 jtr += row * r;

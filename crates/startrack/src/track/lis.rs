@@ -60,7 +60,11 @@ impl LostInSpaceAcquirer {
         if self.index.catalog_checksum() == catalog.params().payload_checksum {
             Ok(())
         } else {
-            Err(crate::Error::invalid("index", "built from another catalog", "an index built from the tracker's catalog"))
+            Err(crate::Error::invalid(
+                "index",
+                "built from another catalog",
+                "an index built from the tracker's catalog",
+            ))
         }
     }
 

@@ -541,12 +541,8 @@ impl<A: Acquirer> Tracker<A> {
     }
 
     fn acquire(&mut self, frame: &AnyFrame<'_>, time_s: f64, previous: Option<(AttitudeHint, Valid)>) -> TrackOutput {
-        let ctx = AcquireContext {
-            catalog: &self.catalog,
-            camera: &self.camera,
-            time_s,
-            hint: previous.map(|(h, _)| h),
-        };
+        let ctx =
+            AcquireContext { catalog: &self.catalog, camera: &self.camera, time_s, hint: previous.map(|(h, _)| h) };
         let outcome = self.acquirer.acquire(frame, &ctx);
         self.coast = 0;
         self.stars.clear();
@@ -564,7 +560,12 @@ impl<A: Acquirer> Tracker<A> {
                     _ => self.rate.reset(self.cfg.initial_rate_sigma_rad_s),
                 }
                 self.flux.clear();
-                self.valid = Some(Valid { cam_from_icrs: q, covariance: a.estimate.covariance_cam_rad2, time_s, acquired: true });
+                self.valid = Some(Valid {
+                    cam_from_icrs: q,
+                    covariance: a.estimate.covariance_cam_rad2,
+                    time_s,
+                    acquired: true,
+                });
                 let chi2 = reduced_chi_square(a.estimate.loss, a.estimate.n_stars);
                 let solved = Solved { estimate: a.estimate, rms_rad: a.rms_residual_rad, chi2 };
                 let mut out = self.output_valid(time_s, TrackState::Acquired, &solved, 0, None);
@@ -609,10 +610,7 @@ impl<A: Acquirer> Tracker<A> {
     }
 
     fn running_flux(&self, catalog_index: usize) -> Option<f64> {
-        self.flux
-            .binary_search_by(|r| r.catalog_index.cmp(&catalog_index))
-            .ok()
-            .map(|i| self.flux[i].flux_dn)
+        self.flux.binary_search_by(|r| r.catalog_index.cmp(&catalog_index)).ok().map(|i| self.flux[i].flux_dn)
     }
 
     fn update_flux_records(&mut self) {
@@ -752,7 +750,9 @@ impl<A: Acquirer> Tracker<A> {
             let med = self.psf[self.psf.len() / 2];
             for k in 0..self.stars.len() {
                 let ps = self.psf_sigma[k];
-                if self.stars[k].matched && ps.is_finite() && !(ps <= med * cfg.psf_ratio_max && ps * cfg.psf_ratio_max >= med)
+                if self.stars[k].matched
+                    && ps.is_finite()
+                    && !(ps <= med * cfg.psf_ratio_max && ps * cfg.psf_ratio_max >= med)
                 {
                     self.stars[k].matched = false;
                 }

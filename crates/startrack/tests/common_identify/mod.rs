@@ -17,10 +17,7 @@ use startrack::units::DEG;
 pub fn catalog() -> &'static Catalog {
     static C: OnceLock<Catalog> = OnceLock::new();
     C.get_or_init(|| {
-        let p = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../python/startrack/data/hip_v7.5_j2027.stcat"
-        );
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/startrack/data/hip_v7.5_j2027.stcat");
         Catalog::open(p).unwrap()
     })
 }
@@ -31,10 +28,7 @@ pub fn index() -> &'static PatternIndex {
     I.get_or_init(|| {
         let mut p = IndexParams::for_fov_range(10.0 * DEG, 30.0 * DEG);
         // Exploration only (the tests use the defaults): STARTRACK_RATIO_BINS overrides the bin count.
-        if let Some(b) = std::env::var("STARTRACK_RATIO_BINS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-        {
+        if let Some(b) = std::env::var("STARTRACK_RATIO_BINS").ok().and_then(|s| s.parse().ok()) {
             p.ratio_bins = b;
         }
         PatternIndex::build(catalog(), &p).unwrap()
@@ -59,13 +53,7 @@ pub fn random_attitude(rng: &mut impl Rng) -> UnitQuaternion<f64> {
 
 /// A frame at a random attitude: FOV uniform in `fov_deg`, 1024x768, centroid noise uniform in 0.1-0.3 px,
 /// magnitude errors of `mag_sigma`, `n_false` false stars at random positions and ranks, `n_total` centroids.
-pub fn frame(
-    rng: &mut ChaCha8Rng,
-    fov_deg: (f64, f64),
-    n_false: usize,
-    n_total: usize,
-    mag_sigma: f64,
-) -> Frame {
+pub fn frame(rng: &mut ChaCha8Rng, fov_deg: (f64, f64), n_false: usize, n_total: usize, mag_sigma: f64) -> Frame {
     let fov_rad = rng.random_range(fov_deg.0..fov_deg.1) * DEG;
     let f = focal_length_px_from_fov(fov_rad, 1024.0).unwrap();
     let camera = Camera::new(CameraParams::pinhole(1024, 768, f)).unwrap();
@@ -78,11 +66,7 @@ pub fn frame(
         .iter()
         .map(|s| {
             let m = f64::from(s.mag_v) + if mag_sigma > 0.0 { mn.sample(rng) } else { 0.0 };
-            (
-                m,
-                [s.pixel[0] + pn.sample(rng), s.pixel[1] + pn.sample(rng)],
-                s.hip,
-            )
+            (m, [s.pixel[0] + pn.sample(rng), s.pixel[1] + pn.sample(rng)], s.hip)
         })
         .collect();
     obs.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -90,27 +74,10 @@ pub fn frame(
     let n_true = obs.len();
     for _ in 0..n_false {
         let rank = rng.random_range(0..=obs.len());
-        let m = if n_true == 0 {
-            0.0
-        } else {
-            obs.get(rank).map_or(obs[obs.len() - 1].0, |o| o.0)
-        };
-        obs.insert(
-            rank,
-            (
-                m,
-                [rng.random_range(0.0..1024.0), rng.random_range(0.0..768.0)],
-                0,
-            ),
-        );
+        let m = if n_true == 0 { 0.0 } else { obs.get(rank).map_or(obs[obs.len() - 1].0, |o| o.0) };
+        obs.insert(rank, (m, [rng.random_range(0.0..1024.0), rng.random_range(0.0..768.0)], 0));
     }
-    Frame {
-        camera,
-        fov_rad,
-        truth,
-        xy: obs.iter().map(|o| o.1).collect(),
-        hip: obs.iter().map(|o| o.2).collect(),
-    }
+    Frame { camera, fov_rad, truth, xy: obs.iter().map(|o| o.1).collect(), hip: obs.iter().map(|o| o.2).collect() }
 }
 
 pub fn rng(seed: u64) -> ChaCha8Rng {
