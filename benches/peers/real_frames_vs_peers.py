@@ -5,8 +5,10 @@ Every frame is read once with ``startrack.io.load_image`` (colour -> grey mean) 
 to every tool; the timed call goes from that array to the attitude (star extraction + identification + attitude,
 one thread, file decoding excluded):
 
-- startrack: ``startrack.solve.solve_image(array, fov_deg=, fov_max_error_deg=, timeout_s=)`` (its detector
-  defaults, 30 brightest centroids, the cached 10-30 deg index);
+- startrack: ``startrack.solve.solve_image(array, fov_deg=, fov_max_error_deg=, timeout_s=)``, everything else at
+  its defaults: ``detect_centroids`` (with its local-background retry), the ``max_centroids=100`` brightest
+  detections passed to the solver (patterns from its 30 brightest, the rest matched in the refinement), the
+  crowded-frame retry with isolated detections on no match, the cached 10-30 deg index;
 - cedar-solve: ``Tetra3().solve_from_image(PIL image, fov_estimate=, fov_max_error=, solve_timeout=)``, its
   shipped database and extraction defaults;
 - tetra3rs: ``extract_centroids(array, threads=1)`` then ``SolverDatabase.solve_from_centroids(...)`` with the
@@ -17,7 +19,9 @@ Same FOV knowledge for all: the reference FOV across the width as the estimate w
 (median; once only when the first run took more than 2 s). Scored against ``reference.tsv`` (astrometry.net,
 good to about 10 arcsec and 0.05 %): boresight error (arcsec), FOV error (%), roll error (arcsec; the reference
 is in tetra3's convention, which startrack and cedar-solve share; tetra3rs's roll is recomputed from its
-rotation matrix). Output: ``benches/results/solver_real_frames_peers.json``.
+rotation matrix). Each solved frame also records the FOV the tool reports (``fov_deg``, across the width) beside
+the reference's width and height FOV, and for startrack ``fov_y_deg`` (across the height) and ``distortion_k1``.
+Output: ``benches/results/solver_real_frames_peers.json``.
 
 Run from the repository root with the project's environment::
 
@@ -29,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import inspect
 import json
 import math
 import os
@@ -49,17 +54,18 @@ ROOT = HERE.parents[1]
 
 
 def reference(sky: Path) -> dict[str, dict[str, float]]:
-    """``reference.tsv`` as {relative file name: {ra_deg, dec_deg, roll_deg, fov_width_deg}}."""
+    """``reference.tsv`` as {relative file name: {ra_deg, dec_deg, roll_deg, fov_width_deg, fov_height_deg}}."""
     with (sky / "reference.tsv").open() as fh:
         rows = list(csv.DictReader(fh, delimiter="\t"))
-    keys = ("ra_deg", "dec_deg", "roll_deg", "fov_width_deg")
+    keys = ("ra_deg", "dec_deg", "roll_deg", "fov_width_deg", "fov_height_deg")
     return {r["file"]: {k: float(r[k]) for k in keys} for r in rows}
 
 
 def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, timeout_s: float) -> list[dict]:
-    from startrack.solve import default_solver, solve_image
+    from startrack.solve import default_solver, detect_centroids, solve_image
 
     default_solver()  # index from the cache (or built once) outside the timings
+    n_max = inspect.signature(solve_image).parameters["max_centroids"].default
     out = []
     for _, img, fov, err in frames:
         def once() -> dict:
@@ -71,7 +77,8 @@ def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, ti
                  "solve_s": s.solve_time_s, "centroids": len(s.xy_px)}
             if r.solved:
                 d.update(ra_deg=r.ra_deg, dec_deg=r.dec_deg, roll_deg=r.roll_deg, fov_deg=r.fov_x_deg,
-                         matches=r.n_matches)
+                         fov_y_deg=r.fov_y_deg, distortion_k1=r.distortion_k1, matches=r.n_matches)
+            d["xy_px"] = s.xy_px
             return d
 
         once()  # warm-up
@@ -85,6 +92,12 @@ def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, ti
             d[key] = float(np.median([r[key] for r in runs]))
         d["times_s"] = [r["time_s"] for r in runs]
         d["solved_runs"] = sum(r["solved"] for r in runs)
+        # Outside the clock: did the returned attempt use the crowded-frame retry (isolated detections)?
+        for r in runs:
+            r.pop("xy_px")
+        plain = detect_centroids(img)[0][:n_max]
+        xy = d.pop("xy_px")
+        d["isolated_retry"] = not (xy.shape == plain.shape and bool(np.array_equal(xy, plain)))
         out.append(d)
     return out
 
@@ -102,14 +115,17 @@ def run_peer(name: str, jobs: Path, repeat: int, timeout_s: float) -> tuple[list
 
 
 def score(r: dict, ref: dict[str, float]) -> dict:
-    """Adds boresight / FOV / roll errors against the reference to a solved result."""
+    """Adds the reference FOVs, and boresight / FOV / roll errors against the reference to a solved result."""
     from startrack import _core
 
+    r["ref_fov_width_deg"], r["ref_fov_height_deg"] = ref["fov_width_deg"], ref["fov_height_deg"]
     if not r["solved"]:
         return r
     vt, vs = unit(ref["ra_deg"], ref["dec_deg"]), unit(r["ra_deg"], r["dec_deg"])
     r["boresight_error_arcsec"] = math.degrees(math.atan2(np.linalg.norm(np.cross(vt, vs)), float(vt @ vs))) * 3600
     r["fov_error_percent"] = abs(r["fov_deg"] / ref["fov_width_deg"] - 1.0) * 100
+    if r.get("fov_y_deg") is not None:  # startrack: across the height too
+        r["fov_y_error_percent"] = abs(r["fov_y_deg"] / ref["fov_height_deg"] - 1.0) * 100
     roll = r["roll_deg"]
     if "matrix_icrs_to_cam" in r:  # tetra3rs: its own roll convention; ours (= tetra3's) from its matrix
         q = _core.matrix_to_quaternion(np.array(r.pop("matrix_icrs_to_cam")))
@@ -174,12 +190,21 @@ def main() -> int:
             "within_30_arcsec_and_0p1_percent": len(within),
             "median_time_ms": 1e3 * float(np.median([r["time_s"] for r in per.values()])),
             "median_time_solved_ms": 1e3 * float(np.median([r["time_s"] for r in ok])) if ok else None,
+            "slowest_ms": 1e3 * max(r["time_s"] for r in per.values()),
+            "slowest_frame": max(per, key=lambda n: per[n]["time_s"]),
+            **{f"median_{k}": (float(np.median([r[k] for r in ok])) if ok else None)
+               for k in ("boresight_error_arcsec", "fov_error_percent", "roll_error_arcsec")},
         }
+    tl = list(report["tools"])
+    report["median_time_ratios"] = {
+        f"{tl[0]}_vs_{t}": {k: report["tools"][t][k] / report["tools"][tl[0]][k]
+                            for k in ("median_time_ms", "median_time_solved_ms")
+                            if report["tools"][t][k] and report["tools"][tl[0]][k]}
+        for t in tl[1:]}
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(report, indent=2) + "\n")
 
-    tl = list(report["tools"])
-    print("| frame | " + " | ".join(f"{t} ms / bore \" / FOV % / roll \"" for t in tl) + " |")
+    print("| frame | " + " | ".join(f"{t} ms / bore \" / FOV % / roll \" / FOV deg" for t in tl) + " |")
     print("|---|" + "---|" * len(tl))
     for n in names:
         cells = []
@@ -187,14 +212,17 @@ def main() -> int:
             r = report["tools"][t]["frames"][n]
             if r["solved"]:
                 cells.append(f"{1e3 * r['time_s']:.1f} / {r['boresight_error_arcsec']:.1f} / "
-                             f"{r['fov_error_percent']:.3f} / {r['roll_error_arcsec']:.0f}")
+                             f"{r['fov_error_percent']:.3f} / {r['roll_error_arcsec']:.0f} / {r['fov_deg']:.4f}")
             else:
                 cells.append(f"{1e3 * r['time_s']:.1f} / {r.get('status')}")
-        print(f"| {n.split('/')[-1]} | " + " | ".join(cells) + " |")
+        ref = refs[n]
+        print(f"| {n.split('/')[-1]} (ref {ref['fov_width_deg']:.4f} x {ref['fov_height_deg']:.4f} deg) | "
+              + " | ".join(cells) + " |")
     for t in tl:
         s = report["tools"][t]
         print(f"{t}: solved {s['solved']}/{len(names)}, within 30\"/0.1 %: "
               f"{s['within_30_arcsec_and_0p1_percent']}, median {s['median_time_ms']:.1f} ms", file=sys.stderr)
+    print("median time ratios:", json.dumps(report["median_time_ratios"]), file=sys.stderr)
     print(args.output, file=sys.stderr)
     return 0
 
