@@ -278,31 +278,58 @@ def test_real_frames(row: dict[str, str] | None) -> None:
     assert abs(res.fov_x_deg / float(row["fov_width_deg"]) - 1) < 1e-3
 
 
-def test_isolated_centroids_drop_clusters() -> None:
-    """A cluster of bright point sources (foliage) is dropped; stars with no neighbour within the radius stay."""
-    from startrack.solve import isolated_centroids
+def _cluttered_frame(seed: int):
+    """A simulated default-camera frame with 150 blobs brighter than any star packed into its top-right corner
+    (lit foliage): uint16 image, camera description, true attitude."""
+    from startrack.camera import default_camera
+    from startrack.simulate import simulate_frame
 
-    rng = np.random.default_rng(3)
-    img = rng.normal(100.0, 3.0, size=(256, 256))
-    yy, xx = np.mgrid[0:256, 0:256] + 0.5
+    desc = default_camera()
+    q = Rotation.random(random_state=np.random.default_rng(seed)).as_quat()
+    img = simulate_frame(desc, q, seed=seed).image.astype(np.float64)
+    rng = np.random.default_rng(seed + 1)
+    yy, xx = np.mgrid[0:1024, 0:1024] + 0.5
+    for _ in range(150):
+        x0, y0 = rng.uniform(700, 1000), rng.uniform(20, 320)
+        img += 3000.0 * np.exp(-((xx - x0) ** 2 + (yy - y0) ** 2) / (2 * 1.3**2))
+    return np.clip(img, 0, 65535).astype(np.uint16), desc, q
 
-    def blob(x: float, y: float, amp: float) -> None:
-        img[:] += amp * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 1.2**2))
 
-    stars = [(30.3, 40.7), (60.1, 200.2), (120.6, 130.4), (20.5, 120.5), (90.2, 90.8)]
-    for x, y in stars:
-        blob(x, y, 400.0)
-    for gx in range(200, 240, 8):  # clutter: bright blobs packed 8 px apart into the top-right corner
-        for gy in range(20, 60, 8):
-            blob(gx + rng.uniform(-1, 1), gy + rng.uniform(-1, 1), rng.uniform(600.0, 1200.0))
-    xy, sigma = isolated_centroids(img, radius_px=12.0)
-    assert len(xy) == len(sigma)
-    found = [np.min(np.hypot(*(xy - s).T)) < 0.5 for s in stars]
-    assert all(found)
-    in_cluster = (xy[:, 0] > 190) & (xy[:, 1] < 70)
-    plain = np.asarray(_core.detect_stars(np.ascontiguousarray(img), max_stars=1000).xy_px).reshape(-1, 2)
-    assert np.sum((plain[:, 0] > 190) & (plain[:, 1] < 70)) >= 15
-    assert np.sum(in_cluster) <= 2  # an edge blob whose neighbours the detector merged may survive
+def test_crowded_frame_solves_through_isolated_detections() -> None:
+    """Clutter that fills the brightest-centroid list: the core's image solver finds no match with the primary
+    detection, retries with the isolated detections only (no other within 5 % of the frame side), and solves to
+    the truth; the tracker's acquisition runs the same code."""
+    from startrack.solve import solve_image
+
+    img, desc, q = _cluttered_frame(5)
+    sol = solve_image(img, camera=desc.camera)
+    assert sol.attempt == "isolated" and sol.frame_status == "ok"
+    res = sol.result
+    assert res.solved and res.quaternion_xyzw is not None
+    assert boresight_error_rad(res.quaternion_xyzw, q) < 30 * ARCSEC
+    d = np.hypot(*(sol.xy_px[:, None, :] - sol.xy_px[None, :, :]).transpose(2, 0, 1))
+    np.fill_diagonal(d, np.inf)
+    assert d.min() > 0.05 * 1024 and len(sol.xy_px) == len(sol.sigma_px)
+    assert not np.any((sol.xy_px[:, 0] > 700) & (sol.xy_px[:, 1] < 320) & (d.min(axis=1) < 60))
+
+
+def test_solve_image_bad_frames_are_outcomes() -> None:
+    """A blank or saturated image is an outcome naming the frame status, not an exception; a camera of another
+    size than the image is a ShapeError; a colour image is averaged to grey."""
+    from startrack.camera import default_camera
+    from startrack.solve import solve_image
+
+    cam = default_camera().camera
+    blank = solve_image(np.zeros((1024, 1024), np.uint16), camera=cam)
+    assert blank.result.status == "unusable_frame" and blank.frame_status == "blank" and len(blank.xy_px) == 0
+    sat = solve_image(np.full((1024, 1024), 65535, np.uint16), camera=cam)
+    assert sat.result.status == "unusable_frame" and sat.frame_status == "saturated"
+    assert not sat.result.solved and sat.result.candidates_tried == 0
+    with pytest.raises(ShapeError, match="1024x1024"):
+        solve_image(np.zeros((100, 200), np.uint16), camera=cam)
+    noise = np.random.default_rng(0).normal(100, 3, (256, 256, 3))
+    r = solve_image(noise, fov_deg=15.0)
+    assert r.width_px == 256 and r.result.status in ("too_few_stars", "no_match")
 
 
 def test_cluttered_real_frame_solves() -> None:
@@ -314,8 +341,9 @@ def test_cluttered_real_frame_solves() -> None:
         pytest.skip("no sky-images")
     from startrack.solve import solve_image
 
-    res = solve_image(SKY / row["file"], timeout_s=10.0).result
-    assert res.solved and res.quaternion_xyzw is not None
+    sol = solve_image(SKY / row["file"], timeout_s=10.0)
+    res = sol.result
+    assert sol.attempt == "isolated" and res.solved and res.quaternion_xyzw is not None
     assert res.false_match_probability is not None and res.false_match_probability < 1e-9
     ra, dec = math.radians(float(row["ra_deg"])), math.radians(float(row["dec_deg"]))
     v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])

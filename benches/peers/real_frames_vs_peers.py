@@ -6,9 +6,9 @@ to every tool; the timed call goes from that array to the attitude (star extract
 one thread, file decoding excluded):
 
 - startrack: ``startrack.solve.solve_image(array, fov_deg=, fov_max_error_deg=, timeout_s=)``, everything else at
-  its defaults: ``detect_centroids`` (with its local-background retry), the ``max_centroids=100`` brightest
-  detections passed to the solver (patterns from its 30 brightest, the rest matched in the refinement), the
-  crowded-frame retry with isolated detections on no match, the cached 10-30 deg index;
+  its defaults: the core's image solver (detection with its local-background retry, the ``max_centroids=100``
+  brightest detections passed to the solver (patterns from its 30 brightest, the rest matched in the
+  refinement), the crowded-frame retry with isolated detections on no match), the cached 10-30 deg index;
 - cedar-solve: ``Tetra3().solve_from_image(PIL image, fov_estimate=, fov_max_error=, solve_timeout=)``, its
   shipped database and extraction defaults;
 - tetra3rs: ``extract_centroids(array, threads=1)`` then ``SolverDatabase.solve_from_centroids(...)`` with the
@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import inspect
 import json
 import math
 import os
@@ -62,10 +61,9 @@ def reference(sky: Path) -> dict[str, dict[str, float]]:
 
 
 def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, timeout_s: float) -> list[dict]:
-    from startrack.solve import default_solver, detect_centroids, solve_image
+    from startrack.solve import default_solver, solve_image
 
     default_solver()  # index from the cache (or built once) outside the timings
-    n_max = inspect.signature(solve_image).parameters["max_centroids"].default
     out = []
     for _, img, fov, err in frames:
         def once() -> dict:
@@ -78,7 +76,7 @@ def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, ti
             if r.solved:
                 d.update(ra_deg=r.ra_deg, dec_deg=r.dec_deg, roll_deg=r.roll_deg, fov_deg=r.fov_x_deg,
                          fov_y_deg=r.fov_y_deg, distortion_k1=r.distortion_k1, matches=r.n_matches)
-            d["xy_px"] = s.xy_px
+            d["isolated_retry"] = s.attempt == "isolated"
             return d
 
         once()  # warm-up
@@ -92,12 +90,6 @@ def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, ti
             d[key] = float(np.median([r[key] for r in runs]))
         d["times_s"] = [r["time_s"] for r in runs]
         d["solved_runs"] = sum(r["solved"] for r in runs)
-        # Outside the clock: did the returned attempt use the crowded-frame retry (isolated detections)?
-        for r in runs:
-            r.pop("xy_px")
-        plain = detect_centroids(img)[0][:n_max]
-        xy = d.pop("xy_px")
-        d["isolated_retry"] = not (xy.shape == plain.shape and bool(np.array_equal(xy, plain)))
         out.append(d)
     return out
 

@@ -4,7 +4,7 @@ Sections are kept in the order of ``crates/startrack-py/src/lib.rs``: errors, ca
 """
 
 import os
-from typing import ClassVar, final
+from typing import Any, ClassVar, final
 
 import numpy as np
 import numpy.typing as npt
@@ -786,10 +786,42 @@ class Solver:
         max_candidates: int | None = None,
     ) -> SolveResult:
         """Identifies the stars of a frame from (N, 2) centroids (x, y), pixels, brightest first."""
+    def solve_image(
+        self,
+        image: npt.NDArray[Any],
+        *,
+        camera: Camera | None = None,
+        fov_estimate_deg: float | None = None,
+        fov_max_error_deg: float = 0.0,
+        timeout_s: float | None = None,
+        max_candidates: int | None = None,
+        max_centroids: int = 100,
+        saturation_dn: float | None = None,
+        gain_e_per_dn: float | None = None,
+    ) -> ImageSolveResult:
+        """Image (2-D array) -> detection (with the local-background and crowded-frame retries) -> solve."""
+
+@final
+class ImageSolveResult:
+    """The result of Solver.solve_image: the solve and the centroids and detection attempt behind it."""
+    @property
+    def result(self) -> SolveResult: ...
+    @property
+    def frame_status(self) -> str: ...
+    @property
+    def attempt(self) -> str: ...
+    @property
+    def xy_px(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def sigma_px(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def detect_time_s(self) -> float: ...
+    @property
+    def total_time_s(self) -> float: ...
 
 @final
 class SolveResult:
-    """The result of Solver.solve: status "solved", "no_match", "too_few_stars" or "timeout"."""
+    """The result of Solver.solve: status "solved", "no_match", "too_few_stars", "timeout" (or "unusable_frame")."""
     @property
     def status(self) -> str: ...
     @property

@@ -36,18 +36,10 @@ if TYPE_CHECKING:
 DEFAULT_FOV_RANGE_DEG: tuple[float, float] = (10.0, 30.0)
 #: Index file format version used in cache names (the core checks the real version on open).
 INDEX_FORMAT_VERSION = 1
-#: Fewer detections than this with a global background make :func:`detect_centroids` retry with a local one.
-MIN_DETECTIONS = 8
-#: Cell of the local background of that retry, pixels.
-LOCAL_BACKGROUND_CELL_PX = 32
 #: Brightest detections :func:`solve_image` passes to the solver (patterns use its 30 brightest, the rest refine).
 DEFAULT_MAX_CENTROIDS = 100
 #: Default wall-clock budget of one solve, seconds.
 DEFAULT_TIMEOUT_S = 5.0
-#: Isolation radius of the crowded-frame retry of :func:`solve_image`, as a fraction of the frame's larger side.
-ISOLATION_RADIUS_FRAC = 0.05
-#: Detections the crowded-frame retry looks at before the isolation filter.
-CROWDED_MAX_DETECTIONS = 1000
 
 
 def cache_dir() -> Path:
@@ -233,85 +225,33 @@ class ImageSolution:
     Attributes
     ----------
     result : SolveResult
-        The solve (``result.status``, attitude, matches).
+        The solve (``result.status``, attitude, matches); ``"unusable_frame"`` when the detector could not use
+        the image (``frame_status`` says why).
     xy_px : ndarray (N, 2)
-        The detected centroids passed to the solver, brightest first.
+        The centroids passed to the solver (of the detection ``attempt`` returned), pixels, brightest first.
+    sigma_px : ndarray (N,)
+        Their 1-sigma position errors, pixels.
     width_px, height_px : int
         Frame size.
+    frame_status : str
+        The detector's status of the frame (``"ok"``, ``"no_stars"``, ``"saturated"``, ...).
+    attempt : str
+        Which detection the centroids come from: ``"primary"``, ``"local_background"`` or ``"isolated"``.
     detect_time_s, solve_time_s, total_time_s : float
-        Wall-clock times: detection, the solve, and image read + detection + solve.
+        Wall-clock times: detection (every attempt), the solver (every attempt), and image read + detection +
+        solve.
     """
 
     result: SolveResult
     xy_px: npt.NDArray[np.float64]
+    sigma_px: npt.NDArray[np.float64]
     width_px: int
     height_px: int
+    frame_status: str
+    attempt: str
     detect_time_s: float
     solve_time_s: float
     total_time_s: float
-
-
-def detect_centroids(
-    image: npt.NDArray[Any], *, saturation_dn: float | None = None, max_stars: int = 100,
-    gain_e_per_dn: float | None = None,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """Star centroids of a grey image, brightest first: ``(xy_px (N, 2), sigma_px (N,))``.
-
-    Uses the core's detector (:func:`startrack._core.detect_stars`, defaults of ``startrack detect``). With the
-    sensor's ``gain_e_per_dn`` the per-star sigma includes the star's own photon noise; without it the sigma is
-    only the background's, too small for bright stars (the solver then inflates its covariance by the fit's
-    reduced chi-square).
-    """
-    from startrack import _core
-
-    img = np.ascontiguousarray(image)
-    det = _core.detect_stars(img, max_stars=max_stars, saturation_dn=saturation_dn, gain_e_per_dn=gain_e_per_dn)
-    if len(det.x_px) < MIN_DETECTIONS:
-        # A frame with a strong background gradient (a lit roof, a sky-glow edge) hides stars from a global
-        # background estimate: retry with a local one.
-        retry = _core.detect_stars(img, max_stars=max_stars, saturation_dn=saturation_dn,
-                                   gain_e_per_dn=gain_e_per_dn, local_background_cell_px=LOCAL_BACKGROUND_CELL_PX)
-        if len(retry.x_px) > len(det.x_px):
-            det = retry
-    xy = np.asarray(det.xy_px, dtype=np.float64).reshape(-1, 2)
-    sigma = np.asarray(det.sigma_px, dtype=np.float64)
-    flux = np.asarray(det.flux_dn, dtype=np.float64)
-    order = np.argsort(-flux, kind="stable")
-    sigma = np.where(np.isfinite(sigma[order]) & (sigma[order] > 0), sigma[order], 0.5)
-    return xy[order], sigma
-
-
-def isolated_centroids(
-    image: npt.NDArray[Any],
-    *,
-    saturation_dn: float | None = None,
-    radius_px: float,
-    max_detections: int = CROWDED_MAX_DETECTIONS,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """Centroids with no other detection within ``radius_px``, brightest first: ``(xy_px (N, 2), sigma_px (N,))``.
-
-    For frames where lit foliage, a roof edge or city lights give hundreds of bright point-like detections packed
-    together: stars at 10-30 deg FOV are sparse (a few dozen per frame), clutter comes in clusters. Up to
-    ``max_detections`` are detected (global background), and every detection with a neighbour within
-    ``radius_px`` is dropped (both members of a close pair go: a star beside clutter is lost, a cluster is gone).
-    The solver still verifies every candidate against the catalog, so this changes what is tried, not what is
-    accepted.
-    """
-    from scipy.spatial import cKDTree
-
-    from startrack import _core
-
-    det = _core.detect_stars(np.ascontiguousarray(image), max_stars=max_detections, saturation_dn=saturation_dn)
-    xy = np.asarray(det.xy_px, dtype=np.float64).reshape(-1, 2)
-    if len(xy) == 0:
-        return xy, np.zeros(0)
-    flux = np.asarray(det.flux_dn, dtype=np.float64)
-    sigma = np.asarray(det.sigma_px, dtype=np.float64)
-    counts = cKDTree(xy).query_ball_point(xy, radius_px, return_length=True)
-    keep = np.flatnonzero(np.asarray(counts) <= 1)
-    keep = keep[np.argsort(-flux[keep], kind="stable")]
-    sig = sigma[keep]
-    return xy[keep], np.where(np.isfinite(sig) & (sig > 0), sig, 0.5)
 
 
 def read_image(path: str | os.PathLike[str]) -> npt.NDArray[Any]:
@@ -329,18 +269,21 @@ def solve_image(
     fov_max_error_deg: float = 0.0,
     max_centroids: int = DEFAULT_MAX_CENTROIDS,
     timeout_s: float | None = DEFAULT_TIMEOUT_S,
+    gain_e_per_dn: float | None = None,
     solver: Solver | None = None,
 ) -> ImageSolution:
-    """Image (a file name or a 2-D array) -> detected centroids -> :func:`solve_centroids`.
+    """Image (a file name or a 2-D array) -> attitude, by the core's image solver (:meth:`Solver.solve_image`).
+
+    The core detects the stars (the defaults of ``startrack detect``; the file's saturation level; a local
+    background when a global one finds fewer than 8 stars), passes the ``max_centroids`` brightest to the solver
+    (patterns from its 30 brightest, the rest matched in the refinement: more stars toward the edges, a better
+    focal length and distortion fit) and, when nothing matches, tries once more with only the isolated detections
+    (clutter such as lit foliage comes in clusters that fill the brightest list). The tracker's lost-in-space
+    acquisition runs the same code. Algorithm: ``docs/identify.md``.
 
     Without a camera and FOV estimate, the default FOV range (10-30 deg) is searched: ``fov_deg`` defaults to its
-    middle with the half-range as the error. The ``max_centroids`` brightest detections are passed on: the solver
-    forms and verifies patterns from its ``pattern_checking_stars`` (30) brightest, and matches the rest in the
-    refinement (more stars toward the edges: a better focal length and distortion fit).
-
-    A frame that does not solve (no match) is tried once more with only the isolated detections
-    (:func:`isolated_centroids`): clutter such as lit foliage comes in clusters that fill the brightest list.
-    ``xy_px`` of the result are the centroids of the attempt that is returned.
+    middle with the half-range as the error. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma include
+    its own photon noise (without it the solver inflates its covariance by the fit's reduced chi-square).
     """
     from startrack.io import load_image
 
@@ -356,47 +299,26 @@ def solve_image(
     if data.ndim != 2:
         raise InvalidParameterError(f"image must be 2-D (or RGB), got shape {data.shape}")
     h, w = data.shape
-    t1 = time.perf_counter()
-    xy, sigma = detect_centroids(data, saturation_dn=saturation)
-    t2 = time.perf_counter()
-    xy = xy[:max_centroids]
-    sigma = sigma[:max_centroids]
-    if camera is None and fov_deg is None:
+    cam = _as_camera(camera)
+    if cam is not None and fov_deg is not None:
+        raise UsageError("give either a camera or an FOV estimate, not both")
+    if cam is None and fov_deg is None:
         lo, hi = DEFAULT_FOV_RANGE_DEG
         fov_deg, fov_max_error_deg = (lo + hi) / 2, (hi - lo) / 2
-    res = solve_centroids(
-        xy,
-        camera=camera,
-        width_px=w,
-        height_px=h,
-        fov_deg=None if camera is not None else fov_deg,
-        fov_max_error_deg=fov_max_error_deg,
-        sigma_px=sigma,
+    s = default_solver() if solver is None else solver
+    out = s.solve_image(
+        np.ascontiguousarray(data),
+        camera=cam,
+        fov_estimate_deg=None if cam is not None else float(fov_deg),  # type: ignore[arg-type]
+        fov_max_error_deg=float(fov_max_error_deg),
         timeout_s=timeout_s,
-        solver=solver,
+        max_centroids=int(max_centroids),
+        saturation_dn=saturation,
+        gain_e_per_dn=gain_e_per_dn,
     )
-    if res.status == "no_match":
-        t_retry = time.perf_counter()
-        xy2, sigma2 = isolated_centroids(data, saturation_dn=saturation,
-                                         radius_px=ISOLATION_RADIUS_FRAC * max(w, h))
-        t2 += time.perf_counter() - t_retry  # detection time of the retry counts as detection
-        if len(xy2) >= 4:
-            left = None if timeout_s is None else max(timeout_s - (time.perf_counter() - t2), 1e-3)
-            res2 = solve_centroids(
-                xy2[:max_centroids],
-                camera=camera,
-                width_px=w,
-                height_px=h,
-                fov_deg=None if camera is not None else fov_deg,
-                fov_max_error_deg=fov_max_error_deg,
-                sigma_px=sigma2[:max_centroids],
-                timeout_s=left,
-                solver=solver,
-            )
-            if res2.solved:
-                res, xy = res2, xy2[:max_centroids]
-    t3 = time.perf_counter()
-    return ImageSolution(res, xy, int(w), int(h), t2 - t1, t3 - t2, t3 - t0)
+    res = out.result
+    return ImageSolution(res, out.xy_px, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,
+                         out.detect_time_s, res.solve_time_s, time.perf_counter() - t0)
 
 
 def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any = None) -> Header:
@@ -521,6 +443,7 @@ def result_to_dict(result: SolveResult) -> dict[str, Any]:
 
 __all__ = [
     "DEFAULT_FOV_RANGE_DEG",
+    "DEFAULT_MAX_CENTROIDS",
     "DEFAULT_TIMEOUT_S",
     "CentroidList",
     "ImageSolution",
@@ -529,8 +452,6 @@ __all__ = [
     "Solver",
     "cache_dir",
     "default_solver",
-    "detect_centroids",
-    "isolated_centroids",
     "load_index",
     "read_centroids_csv",
     "read_image",

@@ -4,14 +4,14 @@ use nalgebra::{UnitQuaternion, Vector3};
 use numpy::Element;
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use startrack::attitude;
-use startrack::detect::image::{Frame, Pixel};
+use startrack::detect::image::{AnyFrame, Frame, Pixel};
 
 use crate::errors::IntoPyResult;
 use numpy::ndarray::Array2;
-use numpy::{PyArray2, PyReadonlyArray2, ToPyArray};
+use numpy::{PyArray2, PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods, ToPyArray};
 use pyo3::prelude::*;
 
-use crate::errors::ShapeError;
+use crate::errors::{InvalidParameterError, ShapeError};
 
 /// Reads an `(N, 3)` float64 array into unit-less 3-vectors (no normalisation is done here).
 pub fn vectors_from_numpy(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vector3<f64>>> {
@@ -85,4 +85,41 @@ pub fn run_typed<T: Pixel + Element, R: Send>(
     };
     let frame = Frame::contiguous(data, w, h).py()?;
     Ok(py.detach(move || f(frame)))
+}
+
+/// Runs `f` on `image` (a 2-D numpy array of uint8, uint16, float32 or float64) as a core frame, without the
+/// GIL: InvalidParameterError for another type or dtype, ShapeError for another number of dimensions.
+pub fn with_image<R: Send>(
+    py: Python<'_>,
+    image: &Bound<'_, PyAny>,
+    f: impl FnOnce(AnyFrame<'_>) -> R + Send,
+) -> PyResult<R> {
+    let arr = image.cast::<PyUntypedArray>().map_err(|_| {
+        InvalidParameterError::new_err(format!(
+            "invalid image = {}: must be a 2-D numpy array",
+            image.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        ))
+    })?;
+    if arr.ndim() != 2 {
+        return Err(ShapeError::new_err(format!(
+            "image must be 2-D (rows, columns), got shape {:?}; convert colour images to grey first \
+             (startrack.io.images.read_image does)",
+            arr.shape()
+        )));
+    }
+    macro_rules! try_type {
+        ($t:ty, $variant:ident) => {
+            if let Ok(a) = image.extract::<PyReadonlyArray2<'_, $t>>() {
+                return run_typed(py, &a, |fr| f(AnyFrame::$variant(fr)));
+            }
+        };
+    }
+    try_type!(u8, U8);
+    try_type!(u16, U16);
+    try_type!(f32, F32);
+    try_type!(f64, F64);
+    let dtype = arr.dtype().str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
+    Err(InvalidParameterError::new_err(format!(
+        "invalid image dtype = {dtype}: must be uint8, uint16, float32 or float64 (convert with image.astype(np.float32))"
+    )))
 }

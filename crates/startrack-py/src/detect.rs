@@ -6,66 +6,22 @@
 //! `y` = row, the top-left pixel's centre at `(0.5, 0.5)`.
 
 use numpy::ndarray::Array2;
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods, ToPyArray};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyReadonlyArray3, ToPyArray};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use startrack::detect::centroid::crlb::{BoundParams, position_bound_mean_px, position_bound_px};
 use startrack::detect::centroid::scurve::SCurve as CoreSCurve;
 use startrack::detect::centroid::{CentroidOptions, Method};
-use startrack::detect::image::Frame;
+use startrack::detect::image::{AnyFrame, Frame};
 use startrack::detect::psf::render_gaussian;
 use startrack::detect::{
     DetectConfig, Detections as CoreDetections, Detector, FLAG_BAD_PIXELS, FLAG_EDGE, FLAG_ELONGATED, FLAG_FALLBACK,
     FLAG_SATURATED, RejectReason, Star, Window, WindowResult,
 };
 
-use crate::convert::run_typed;
+use crate::convert::with_image;
 use crate::errors::{IntoPyResult, InvalidParameterError, ShapeError};
-
-/// Runs `f` on the image as a core frame, without the GIL. Dispatches on the dtype.
-fn with_image<R: Send>(
-    py: Python<'_>,
-    image: &Bound<'_, PyAny>,
-    f: impl FnOnce(FrameAny<'_>) -> R + Send,
-) -> PyResult<R> {
-    let arr = image.cast::<PyUntypedArray>().map_err(|_| {
-        InvalidParameterError::new_err(format!(
-            "invalid image = {}: must be a 2-D numpy array",
-            image.get_type().name().map(|n| n.to_string()).unwrap_or_default()
-        ))
-    })?;
-    if arr.ndim() != 2 {
-        return Err(ShapeError::new_err(format!(
-            "image must be 2-D (rows, columns), got shape {:?}; convert colour images to grey first \
-             (startrack.io.images.read_image does)",
-            arr.shape()
-        )));
-    }
-    macro_rules! try_type {
-        ($t:ty, $variant:ident) => {
-            if let Ok(a) = image.extract::<PyReadonlyArray2<'_, $t>>() {
-                return run_typed(py, &a, |fr| f(FrameAny::$variant(fr)));
-            }
-        };
-    }
-    try_type!(u8, U8);
-    try_type!(u16, U16);
-    try_type!(f32, F32);
-    try_type!(f64, F64);
-    let dtype = arr.dtype().str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
-    Err(InvalidParameterError::new_err(format!(
-        "invalid image dtype = {dtype}: must be uint8, uint16, float32 or float64 (convert with image.astype(np.float32))"
-    )))
-}
-
-/// A frame of one of the four pixel types (the core's `AnyFrame`, built here from numpy).
-enum FrameAny<'a> {
-    U8(Frame<'a, u8>),
-    U16(Frame<'a, u16>),
-    F32(Frame<'a, f32>),
-    F64(Frame<'a, f64>),
-}
 
 #[allow(clippy::too_many_arguments)]
 fn make_config(
@@ -456,11 +412,10 @@ fn detect_stars(
         min_snr,
     )?;
     let mut det = Detector::new(cfg).py()?;
-    let inner = with_image(py, image, |f| match f {
-        FrameAny::U8(fr) => det.detect(&fr),
-        FrameAny::U16(fr) => det.detect(&fr),
-        FrameAny::F32(fr) => det.detect(&fr),
-        FrameAny::F64(fr) => det.detect(&fr),
+    let inner = with_image(py, image, |f| {
+        let mut out = CoreDetections::default();
+        det.detect_any_into(&f, &mut out);
+        out
     })?;
     Ok(Detections { inner })
 }
@@ -548,10 +503,10 @@ fn centroid_windows(
     let results = with_image(py, image, |f| {
         let mut out = Vec::new();
         match f {
-            FrameAny::U8(fr) => det.measure_windows(&fr, &wins, &mut out),
-            FrameAny::U16(fr) => det.measure_windows(&fr, &wins, &mut out),
-            FrameAny::F32(fr) => det.measure_windows(&fr, &wins, &mut out),
-            FrameAny::F64(fr) => det.measure_windows(&fr, &wins, &mut out),
+            AnyFrame::U8(fr) => det.measure_windows(&fr, &wins, &mut out),
+            AnyFrame::U16(fr) => det.measure_windows(&fr, &wins, &mut out),
+            AnyFrame::F32(fr) => det.measure_windows(&fr, &wins, &mut out),
+            AnyFrame::F64(fr) => det.measure_windows(&fr, &wins, &mut out),
         }
         out
     })?;

@@ -11,12 +11,15 @@ use nalgebra::Matrix3;
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2, ToPyArray};
 use pyo3::prelude::*;
-use startrack::identify::{IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver};
+use startrack::detect::DetectConfig;
+use startrack::identify::{
+    ImageSolveConfig, ImageSolver, IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver,
+};
 use startrack::units::{ARCSEC, DEG};
 
 use crate::camera::PyCamera;
 use crate::catalog::PyCatalog;
-use crate::convert::{points_to_numpy, quaternion_to_numpy};
+use crate::convert::{points_to_numpy, quaternion_to_numpy, with_image};
 use crate::errors::{IntoPyResult, InvalidParameterError, ShapeError};
 
 /// The pattern index of a catalog for an FOV range (file format and algorithm in docs/identify.md).
@@ -162,6 +165,44 @@ pub struct PySolver {
     index: Py<PyPatternIndex>,
     params: SolveParams,
     scratch: Mutex<Solver>,
+    image_scratch: Mutex<Option<ImageSolver>>,
+}
+
+/// The optics of a solve: a calibrated camera, or (FOV mode) the frame size and an FOV estimate (degrees, across
+/// the width) with its largest error. InvalidParameterError unless exactly one of the two is given.
+fn optics_from_args(
+    camera: Option<&PyCamera>,
+    fov_estimate_deg: Option<f64>,
+    fov_max_error_deg: f64,
+    width_px: u32,
+    height_px: u32,
+) -> PyResult<Optics<'_>> {
+    match (camera, fov_estimate_deg) {
+        (Some(c), None) => Ok(Optics::Camera(&c.inner)),
+        (None, Some(fov)) => Ok(Optics::Fov {
+            width_px,
+            height_px,
+            fov_estimate_rad: fov * DEG,
+            fov_max_error_rad: fov_max_error_deg * DEG,
+        }),
+        _ => Err(InvalidParameterError::new_err(
+            "give exactly one of camera= or fov_estimate_deg= (with the frame size)",
+        )),
+    }
+}
+
+/// The frame size to use: the given one, else the camera's (a camera fixes it).
+trait OrCamera {
+    fn or_camera(self, camera: Option<&PyCamera>) -> (Option<u32>, Option<u32>);
+}
+
+impl OrCamera for (Option<u32>, Option<u32>) {
+    fn or_camera(self, camera: Option<&PyCamera>) -> (Option<u32>, Option<u32>) {
+        match (self, camera) {
+            ((None, None), Some(c)) => (Some(c.inner.width_px()), Some(c.inner.height_px())),
+            (wh, _) => wh,
+        }
+    }
 }
 
 /// Per-centroid sigma: one float for every centroid, or an array of shape (N,).
@@ -210,7 +251,83 @@ impl PySolver {
         if index.get().inner.catalog_checksum() != catalog.get().inner.params().payload_checksum {
             return Err(InvalidParameterError::new_err("index was built from another catalog"));
         }
-        Ok(PySolver { catalog, index, params, scratch: Mutex::new(Solver::new()) })
+        Ok(PySolver { catalog, index, params, scratch: Mutex::new(Solver::new()), image_scratch: Mutex::new(None) })
+    }
+
+    /// Image -> attitude in the core (``startrack::identify::ImageSolver``): full-frame detection (the defaults of
+    /// :func:`detect_stars`, the ``max_centroids`` brightest, with ``saturation_dn`` and ``gain_e_per_dn``), a
+    /// local-background retry when fewer than 8 stars are found, the solve, and after no match a crowded-frame
+    /// retry with only the isolated detections (algorithm: docs/identify.md). The same code acquires in the
+    /// tracker. ``image``: 2-D array (rows, columns) of uint8, uint16, float32 or float64. Optics as in
+    /// :meth:`solve` (the frame size is the image's). Failing to solve is a result; ShapeError for a camera of
+    /// another size than the image, InvalidParameterError for bad settings.
+    #[pyo3(signature = (image, *, camera=None, fov_estimate_deg=None, fov_max_error_deg=0.0, timeout_s=None,
+        max_candidates=None, max_centroids=100, saturation_dn=None, gain_e_per_dn=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn solve_image(
+        &self,
+        py: Python<'_>,
+        image: &Bound<'_, PyAny>,
+        camera: Option<&PyCamera>,
+        fov_estimate_deg: Option<f64>,
+        fov_max_error_deg: f64,
+        timeout_s: Option<f64>,
+        max_candidates: Option<usize>,
+        max_centroids: usize,
+        saturation_dn: Option<f64>,
+        gain_e_per_dn: Option<f64>,
+    ) -> PyResult<PyImageSolveResult> {
+        // Checked before the frame is seen (the optics need its size): exactly one of camera / FOV.
+        optics_from_args(camera, fov_estimate_deg, fov_max_error_deg, 1, 1)?;
+        let params = self.params_with(timeout_s, max_candidates)?;
+        let cfg = ImageSolveConfig {
+            detect: DetectConfig { max_stars: max_centroids, saturation_dn, gain_e_per_dn, ..DetectConfig::default() },
+            ..ImageSolveConfig::default()
+        };
+        cfg.validate().py()?;
+        let catalog = &self.catalog.get().inner;
+        let index = &self.index.get().inner;
+        let scratch = &self.image_scratch;
+        let run = with_image(py, image, move |frame| -> startrack::Result<_> {
+            let (w, h) =
+                (u32::try_from(frame.width()).unwrap_or(u32::MAX), u32::try_from(frame.height()).unwrap_or(u32::MAX));
+            let optics = match (camera, fov_estimate_deg) {
+                (Some(c), None) => Optics::Camera(&c.inner),
+                _ => Optics::Fov {
+                    width_px: w,
+                    height_px: h,
+                    fov_estimate_rad: fov_estimate_deg.unwrap_or(f64::NAN) * DEG,
+                    fov_max_error_rad: fov_max_error_deg * DEG,
+                },
+            };
+            let start = Instant::now();
+            let clock = || start.elapsed().as_secs_f64();
+            let mut stop = |_: usize| timeout_s.is_some_and(|t| start.elapsed().as_secs_f64() > t);
+            let mut guard = scratch.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            if guard.as_ref().is_none_or(|s| *s.config() != cfg) {
+                *guard = Some(ImageSolver::new(cfg)?);
+            }
+            let Some(solver) = guard.as_mut() else { unreachable!("set above") };
+            let out = solver.solve(&frame, catalog, index, optics, &params, &mut stop, Some(&clock))?;
+            let (xy, sigma) = solver.centroids();
+            Ok((out, xy.to_vec(), sigma.to_vec(), start.elapsed().as_secs_f64()))
+        })?;
+        let (out, xy, sigma, total_s) = run.py()?;
+        let unusable_frame = out.outcome.is_none().then(|| out.status.name());
+        let result = PySolveResult {
+            outcome: out.outcome.unwrap_or(SolveOutcome::TooFewStars { got: 0 }),
+            solve_time_s: out.solve_time_s,
+            unusable_frame,
+        };
+        Ok(PyImageSolveResult {
+            result: Py::new(py, result)?,
+            frame_status: out.status.name(),
+            attempt: out.attempt.name(),
+            xy_px: xy,
+            sigma_px: sigma,
+            detect_time_s: out.detect_time_s,
+            total_time_s: total_s,
+        })
     }
 
     /// Identifies the stars of a frame: `xy_px` (N, 2) centroids (x, y) = (column, row), pixels, brightest first.
@@ -246,36 +363,11 @@ impl PySolver {
             Some(SigmaArg::Scalar(s)) => Some(vec![s; xy.len()]),
             Some(SigmaArg::Array(a)) => Some(a.as_array().to_vec()),
         };
-        let optics = match (camera, fov_estimate_deg) {
-            (Some(c), None) => Optics::Camera(&c.inner),
-            (None, Some(fov)) => {
-                let (Some(w), Some(h)) = (width_px, height_px) else {
-                    return Err(InvalidParameterError::new_err(
-                        "width_px and height_px are required with fov_estimate_deg",
-                    ));
-                };
-                Optics::Fov {
-                    width_px: w,
-                    height_px: h,
-                    fov_estimate_rad: fov * DEG,
-                    fov_max_error_rad: fov_max_error_deg * DEG,
-                }
-            }
-            _ => {
-                return Err(InvalidParameterError::new_err(
-                    "give exactly one of camera= or fov_estimate_deg= (with width_px, height_px)",
-                ));
-            }
+        let (Some(w), Some(h)) = (width_px, height_px).or_camera(camera) else {
+            return Err(InvalidParameterError::new_err("width_px and height_px are required with fov_estimate_deg"));
         };
-        if let Some(t) = timeout_s {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(InvalidParameterError::new_err(format!("invalid timeout_s = {t}: must be finite and > 0")));
-            }
-        }
-        let mut params = self.params;
-        if let Some(m) = max_candidates {
-            params.max_candidates = m;
-        }
+        let optics = optics_from_args(camera, fov_estimate_deg, fov_max_error_deg, w, h)?;
+        let params = self.params_with(timeout_s, max_candidates)?;
         let catalog = &self.catalog.get().inner;
         let index = &self.index.get().inner;
         let scratch = &self.scratch;
@@ -286,7 +378,81 @@ impl PySolver {
             let out = solver.solve(catalog, index, &xy, sigma.as_deref(), optics, &params, &mut stop);
             (out, start.elapsed().as_secs_f64())
         });
-        Ok(PySolveResult { outcome: outcome.py()?, solve_time_s: elapsed })
+        Ok(PySolveResult { outcome: outcome.py()?, solve_time_s: elapsed, unusable_frame: None })
+    }
+}
+
+impl PySolver {
+    /// This solver's parameters with a call's `max_candidates`; checks `timeout_s` (finite, > 0).
+    fn params_with(&self, timeout_s: Option<f64>, max_candidates: Option<usize>) -> PyResult<SolveParams> {
+        if let Some(t) = timeout_s {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(InvalidParameterError::new_err(format!("invalid timeout_s = {t}: must be finite and > 0")));
+            }
+        }
+        let mut params = self.params;
+        if let Some(m) = max_candidates {
+            params.max_candidates = m;
+        }
+        Ok(params)
+    }
+}
+
+/// The result of :meth:`Solver.solve_image`: the solve, and the centroids and detection attempt behind it.
+#[pyclass(name = "ImageSolveResult", frozen, module = "startrack._core")]
+pub struct PyImageSolveResult {
+    result: Py<PySolveResult>,
+    frame_status: &'static str,
+    attempt: &'static str,
+    xy_px: Vec<[f64; 2]>,
+    sigma_px: Vec<f64>,
+    detect_time_s: f64,
+    total_time_s: f64,
+}
+
+#[pymethods]
+impl PyImageSolveResult {
+    /// The solve (its ``solve_time_s`` is the time in the solver, every attempt).
+    #[getter]
+    fn result(&self, py: Python<'_>) -> Py<PySolveResult> {
+        self.result.clone_ref(py)
+    }
+
+    /// The detector's status of the frame: "ok", "no_stars", "blank", "too_small", "saturated", "non_finite" or
+    /// "too_many_crossings" (the last goes on to a solve; "blank" to "non_finite" do not).
+    #[getter]
+    fn frame_status(&self) -> &'static str {
+        self.frame_status
+    }
+
+    /// Which detection the centroids come from: "primary", "local_background" or "isolated".
+    #[getter]
+    fn attempt(&self) -> &'static str {
+        self.attempt
+    }
+
+    /// The centroids passed to the solver, (x, y) pixels, brightest first, shape (N, 2).
+    #[getter]
+    fn xy_px<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        points_to_numpy(py, &self.xy_px)
+    }
+
+    /// Their 1-sigma position errors, pixels, shape (N,).
+    #[getter]
+    fn sigma_px<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.sigma_px.to_pyarray(py)
+    }
+
+    /// Time in detection (every attempt), seconds.
+    #[getter]
+    fn detect_time_s(&self) -> f64 {
+        self.detect_time_s
+    }
+
+    /// Wall-clock time of the whole call inside the core (detection + solve), seconds.
+    #[getter]
+    fn total_time_s(&self) -> f64 {
+        self.total_time_s
     }
 }
 
@@ -296,6 +462,8 @@ impl PySolver {
 pub struct PySolveResult {
     outcome: SolveOutcome,
     solve_time_s: f64,
+    /// Set when an image could not be used (the detector's frame status): no solve was tried.
+    unusable_frame: Option<&'static str>,
 }
 
 impl PySolveResult {
@@ -313,9 +481,13 @@ fn matrix_to_numpy<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Bound<'py, PyArray
 
 #[pymethods]
 impl PySolveResult {
-    /// "solved", "no_match", "too_few_stars" or "timeout".
+    /// "solved", "no_match", "too_few_stars", "timeout", or (from :meth:`Solver.solve_image`) "unusable_frame"
+    /// when the detector could not use the image (:attr:`ImageSolveResult.frame_status` says why).
     #[getter]
     fn status(&self) -> &'static str {
+        if self.unusable_frame.is_some() {
+            return "unusable_frame";
+        }
         match self.outcome {
             SolveOutcome::Solved(_) => "solved",
             SolveOutcome::NoMatch { .. } => "no_match",
@@ -336,7 +508,7 @@ impl PySolveResult {
         match &self.outcome {
             SolveOutcome::Solved(s) => s.candidates_tried,
             SolveOutcome::NoMatch { tried } | SolveOutcome::Timeout { tried } => *tried,
-            SolveOutcome::TooFewStars { got } => *got,
+            SolveOutcome::TooFewStars { .. } => 0,
         }
     }
 
@@ -531,5 +703,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPatternIndex>()?;
     m.add_class::<PySolver>()?;
     m.add_class::<PySolveResult>()?;
+    m.add_class::<PyImageSolveResult>()?;
     Ok(())
 }

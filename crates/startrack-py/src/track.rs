@@ -8,15 +8,11 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector3};
 use numpy::ndarray::Array2;
-use numpy::{
-    AllowTypeChange, Element, PyArray1, PyArray2, PyArrayLike1, PyReadonlyArray2, PyUntypedArray,
-    PyUntypedArrayMethods, ToPyArray,
-};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, ToPyArray};
 use pyo3::prelude::*;
 
 use startrack::attitude::{pointing_from_cam_from_icrs, xyzw_from_quaternion};
 use startrack::detect::centroid::Method;
-use startrack::detect::image::{AnyFrame, Frame, Pixel};
 use startrack::identify::SolveParams;
 use startrack::track::{
     AnyAcquirer, LostInSpaceAcquirer, PriorAcquirer, PriorAcquirerConfig, TrackOutput, Tracker, TrackerConfig,
@@ -26,8 +22,8 @@ use startrack::units::DEG;
 
 use crate::camera::PyCamera;
 use crate::catalog::PyCatalog;
-use crate::convert::{quaternion_from_numpy, run_typed};
-use crate::errors::{IntoPyResult, InvalidParameterError, ShapeError};
+use crate::convert::{quaternion_from_numpy, with_image};
+use crate::errors::{IntoPyResult, InvalidParameterError};
 use crate::identify::PyPatternIndex;
 
 fn vec3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
@@ -162,16 +158,6 @@ pub struct PyTracker {
     inner: Tracker<AnyAcquirer>,
 }
 
-fn step_typed<T: Pixel + Element>(
-    py: Python<'_>,
-    a: &PyReadonlyArray2<'_, T>,
-    wrap: fn(Frame<'_, T>) -> AnyFrame<'_>,
-    tracker: &mut Tracker<AnyAcquirer>,
-    time_s: f64,
-) -> PyResult<TrackOutput> {
-    run_typed(py, a, move |frame| tracker.step(&wrap(frame), time_s))?.py()
-}
-
 #[pymethods]
 impl PyTracker {
     #[new]
@@ -246,29 +232,9 @@ impl PyTracker {
     ///
     /// Raises ShapeError for a frame of another size than the camera's, InvalidParameterError for a bad dtype
     /// or time.
-    #[allow(clippy::redundant_closure)] // the variant itself is not higher-ranked over the frame's lifetime
     fn step(&mut self, py: Python<'_>, image: &Bound<'_, PyAny>, time_s: f64) -> PyResult<PyTrackResult> {
-        let arr = image
-            .cast::<PyUntypedArray>()
-            .map_err(|_| InvalidParameterError::new_err("invalid image: must be a 2-D numpy array".to_string()))?;
-        if arr.ndim() != 2 {
-            return Err(ShapeError::new_err(format!("image must be 2-D (rows, columns), got shape {:?}", arr.shape())));
-        }
         let tr = &mut self.inner;
-        let out = if let Ok(a) = image.extract::<PyReadonlyArray2<'_, u16>>() {
-            step_typed(py, &a, |f| AnyFrame::U16(f), tr, time_s)?
-        } else if let Ok(a) = image.extract::<PyReadonlyArray2<'_, u8>>() {
-            step_typed(py, &a, |f| AnyFrame::U8(f), tr, time_s)?
-        } else if let Ok(a) = image.extract::<PyReadonlyArray2<'_, f32>>() {
-            step_typed(py, &a, |f| AnyFrame::F32(f), tr, time_s)?
-        } else if let Ok(a) = image.extract::<PyReadonlyArray2<'_, f64>>() {
-            step_typed(py, &a, |f| AnyFrame::F64(f), tr, time_s)?
-        } else {
-            let dtype = arr.dtype().str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
-            return Err(InvalidParameterError::new_err(format!(
-                "invalid image dtype = {dtype}: must be uint8, uint16, float32 or float64"
-            )));
-        };
+        let out = with_image(py, image, move |frame| tr.step(&frame, time_s))?.py()?;
         Ok(PyTrackResult { inner: out })
     }
 

@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from startrack.camera import default_camera
     from startrack.sensor import sensor_from_camera
     from startrack.simulate import simulate_frame
-    from startrack.solve import detect_centroids, solve_centroids
+    from startrack.solve import solve_image
 
     seed = int(args.seed) if args.seed is not None else int(np.random.SeedSequence().entropy % 2**31)
     rng = np.random.default_rng(seed)
@@ -39,12 +39,11 @@ def run(args: argparse.Namespace) -> int:
     frame = simulate_frame(desc, q_true, seed=seed)
     t1 = time.perf_counter()
     gain = sensor_from_camera(desc).gain_e_per_dn  # the simulated sensor: its gain is known
-    xy, sigma = detect_centroids(frame.image, gain_e_per_dn=gain)
-    t2 = time.perf_counter()
-    res = solve_centroids(xy[:30], camera=desc.camera, sigma_px=sigma[:30])
+    sol = solve_image(frame.image, camera=desc.camera, gain_e_per_dn=gain)
+    res = sol.result
     print(f"  frame     {desc.width_px} x {desc.height_px} px, FOV {desc.fov_x_deg:.2f} deg, "
           f"{len(frame.truth.hip)} stars imaged; simulated in {(t1 - t0) * 1e3:.0f} ms")
-    print(f"  detected  {len(xy)} stars in {(t2 - t1) * 1e3:.1f} ms")
+    print(f"  detected  {len(sol.xy_px)} stars in {sol.detect_time_s * 1e3:.1f} ms")
     if not res.solved:
         print(f"  solve     {res.status} after {res.candidates_tried} candidates ({res.solve_time_s * 1e3:.2f} ms)")
         return 1

@@ -4,12 +4,16 @@
 //! - [`pattern_index`]: the index of catalog patterns for an FOV range, its build and its file format.
 //! - [`solver`]: the solve (patterns brightest first, hash lookup, verification with a false-match
 //!   probability, refinement with QUEST), returning a [`SolveOutcome`].
+//! - [`image_solver`]: image -> attitude, the detection policy (local-background and crowded-frame retries) in
+//!   front of the solver, used by `startrack solve` and by the tracker's lost-in-space acquisition.
 //!
 //! Design notes, parameters and measurements: `docs/identify.md`.
 
+pub mod image_solver;
 pub mod pattern;
 pub mod pattern_index;
 pub mod solver;
 
+pub use image_solver::{DetectionAttempt, ImageSolve, ImageSolveConfig, ImageSolver};
 pub use pattern_index::{IndexParams, PatternIndex, PatternRecord};
 pub use solver::{MatchedStar, Optics, OpticsSigma, Solution, SolveOutcome, SolveParams, Solver, binomial_tail};

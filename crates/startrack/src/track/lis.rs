@@ -1,58 +1,49 @@
-//! Lost-in-space acquisition: the tracker's [`Acquirer`] backed by full-frame detection and the pattern-index
-//! solver of [`crate::identify`].
+//! Lost-in-space acquisition: the tracker's [`Acquirer`] backed by the image solver of [`crate::identify`].
 //!
-//! Algorithm: detect the whole frame ([`Detector::detect_any_into`]); hand the brightest centroids, with their
-//! per-star sigma, to [`Solver::solve`] with the tracker's calibrated camera ([`Optics::Camera`]); a
-//! [`SolveOutcome::Solved`] becomes an [`Acquisition`] carrying the solver's verified attitude and QUEST
+//! Algorithm: [`ImageSolver::solve`] on the whole frame with the tracker's calibrated camera ([`Optics::Camera`]):
+//! full-frame detection, the local-background retry for a frame with few detections, the pattern solve with each
+//! star's sigma, and the crowded-frame (isolated detections) retry after no match, exactly as `startrack solve`
+//! does. A [`SolveOutcome::Solved`] becomes an [`Acquisition`] carrying the solver's verified attitude and QUEST
 //! covariance. The tracker's hint is ignored: this acquirer needs no prior, which is what makes reacquisition
 //! after a lost lock autonomous. Every answer has passed the solver's verification against the whole catalog
 //! (false-match probability below `SolveParams::false_match_threshold`), so a wrong attitude is never returned
 //! as acquired.
 //!
-//! Caveats: the solve time is bounded by `SolveParams::max_candidates` (the tracker must stay deterministic, so
-//! no clock is read here). A frame whose detection status is unusable, or with fewer than four stars, fails
-//! without a solve.
+//! Caveats: the solve time is bounded by `SolveParams::max_candidates` per solve (the tracker must stay
+//! deterministic, so no clock is read here; a crowded-frame retry can double it). A frame whose detection status
+//! is unusable, or with fewer than four stars, fails without a solve.
 
 use std::sync::Arc;
 
 use crate::attitude::AttitudeEstimate;
 use crate::catalog::Catalog;
+use crate::detect::DetectConfig;
 use crate::detect::image::AnyFrame;
-use crate::detect::{DetectConfig, Detections, Detector};
 use crate::error::Result;
-use crate::identify::{Optics, PatternIndex, SolveOutcome, SolveParams, Solver};
+use crate::identify::{ImageSolveConfig, ImageSolver, Optics, PatternIndex, SolveOutcome, SolveParams};
 
 use super::acquire::{AcquireContext, AcquireFailure, AcquireOutcome, Acquirer, Acquisition};
-
-/// Fewest centroids the lost-in-space solver can use (one 4-star pattern).
-const MIN_CENTROIDS: usize = 4;
 
 /// Lost-in-space acquisition (module docs).
 #[derive(Debug)]
 pub struct LostInSpaceAcquirer {
-    detector: Detector,
-    detections: Detections,
-    solver: Solver,
+    solver: ImageSolver,
     index: Arc<PatternIndex>,
     params: SolveParams,
-    xy_px: Vec<[f64; 2]>,
-    sigma_px: Vec<f64>,
 }
 
 impl LostInSpaceAcquirer {
-    /// An acquirer detecting with `detect` and solving with `params` against `index` (which must have been built
-    /// from the tracker's catalog: checked at [`LostInSpaceAcquirer::check_catalog`] and by every solve).
+    /// An acquirer detecting with `detect` (and the default retries of [`ImageSolveConfig`]) and solving with
+    /// `params` against `index` (which must have been built from the tracker's catalog: checked at
+    /// [`LostInSpaceAcquirer::check_catalog`] and by every solve).
     pub fn new(detect: DetectConfig, index: Arc<PatternIndex>, params: SolveParams) -> Result<Self> {
+        Self::with_config(ImageSolveConfig { detect, ..ImageSolveConfig::default() }, index, params)
+    }
+
+    /// As [`LostInSpaceAcquirer::new`] with every image-solver setting given.
+    pub fn with_config(cfg: ImageSolveConfig, index: Arc<PatternIndex>, params: SolveParams) -> Result<Self> {
         params.validate()?;
-        Ok(LostInSpaceAcquirer {
-            detector: Detector::new(detect)?,
-            detections: Detections::default(),
-            solver: Solver::new(),
-            index,
-            params,
-            xy_px: Vec::new(),
-            sigma_px: Vec::new(),
-        })
+        Ok(LostInSpaceAcquirer { solver: ImageSolver::new(cfg)?, index, params })
     }
 
     /// Errors with [`crate::Error::InvalidParameter`] (field `index`) unless the index was built from `catalog`.
@@ -68,39 +59,33 @@ impl LostInSpaceAcquirer {
         }
     }
 
-    /// The last frame's full-frame detections.
-    pub fn detections(&self) -> &Detections {
-        &self.detections
+    /// The centroids (pixels) and sigmas (pixels) of the last acquisition attempt, brightest first.
+    pub fn centroids(&self) -> (&[[f64; 2]], &[f64]) {
+        self.solver.centroids()
     }
 }
 
 impl Acquirer for LostInSpaceAcquirer {
     fn acquire(&mut self, frame: &AnyFrame<'_>, ctx: &AcquireContext<'_>) -> AcquireOutcome {
-        self.detector.detect_any_into(frame, &mut self.detections);
-        let status = self.detections.status;
-        if !status.is_usable() {
-            return AcquireOutcome::Failed(AcquireFailure::Unusable(status));
-        }
-        self.xy_px.clear();
-        self.sigma_px.clear();
-        for s in &self.detections.stars {
-            self.xy_px.push([s.x_px, s.y_px]);
-            self.sigma_px.push(s.sigma_px);
-        }
-        if self.xy_px.len() < MIN_CENTROIDS {
-            return AcquireOutcome::Failed(AcquireFailure::TooFewStars { found: self.xy_px.len() });
-        }
-        let outcome = self.solver.solve(
+        let solved = self.solver.solve(
+            frame,
             ctx.catalog,
             &self.index,
-            &self.xy_px,
-            Some(&self.sigma_px),
             Optics::Camera(ctx.camera),
             &self.params,
             &mut |_| false,
+            None,
         );
+        let outcome = match solved {
+            Ok(s) => match s.outcome {
+                Some(o) => o,
+                None => return AcquireOutcome::Failed(AcquireFailure::Unusable(s.status)),
+            },
+            // Input the solver refuses (e.g. a frame of another size than the camera): no attitude.
+            Err(_) => return AcquireOutcome::Failed(AcquireFailure::NoMatch),
+        };
         match outcome {
-            Ok(SolveOutcome::Solved(sol)) => AcquireOutcome::Acquired(Acquisition {
+            SolveOutcome::Solved(sol) => AcquireOutcome::Acquired(Acquisition {
                 estimate: AttitudeEstimate {
                     cam_from_icrs: sol.cam_from_icrs,
                     covariance_cam_rad2: sol.covariance_cam_rad2,
@@ -110,9 +95,8 @@ impl Acquirer for LostInSpaceAcquirer {
                 },
                 rms_residual_rad: sol.rms_residual_rad,
             }),
-            Ok(SolveOutcome::TooFewStars { got }) => AcquireOutcome::Failed(AcquireFailure::TooFewStars { found: got }),
-            // No match, budget spent, or input the solver refuses (e.g. a non-finite centroid): no attitude.
-            Ok(SolveOutcome::NoMatch { .. } | SolveOutcome::Timeout { .. }) | Err(_) => {
+            SolveOutcome::TooFewStars { got } => AcquireOutcome::Failed(AcquireFailure::TooFewStars { found: got }),
+            SolveOutcome::NoMatch { .. } | SolveOutcome::Timeout { .. } => {
                 AcquireOutcome::Failed(AcquireFailure::NoMatch)
             }
         }

@@ -1,0 +1,346 @@
+//! Image -> attitude: the detection policy in front of the lost-in-space [`Solver`], shared by `startrack solve`
+//! (through Python) and the tracker's lost-in-space acquisition, so both treat a difficult frame the same way.
+//!
+//! # Algorithm
+//!
+//! 1. Detect the whole frame with `detect` (by default one global background). A frame the detector cannot use
+//!    (blank, too small, saturated, non-finite) is returned unsolved with its status; no solve is tried. A frame
+//!    with too many threshold crossings goes on: what was found may still solve, and step 4 may help.
+//! 2. Fewer than `min_detections` stars: a strong background gradient (a lit roof, sky glow near the horizon)
+//!    hides stars from a global background estimate, so the frame is detected again with a local background of
+//!    `retry_local_background_cell_px` and whichever detection found more stars is kept.
+//! 3. Solve the detections (brightest first, at most `detect.max_stars`), each with its own sigma (a non-finite
+//!    or non-positive sigma becomes `SolveParams::default_sigma_px`).
+//! 4. No match (every candidate tried, none verified) and `crowded_isolation_radius_frac` set: clutter such as
+//!    lit foliage or city lights gives hundreds of bright point-like detections packed together, which fill the
+//!    brightest list, while stars at 10-30 deg FOV are sparse (a few dozen per frame). Detect up to
+//!    `crowded_max_detections` (global background), drop every detection with another within
+//!    `radius = frac * max(W, H)` (both members of a close pair go: a star beside clutter is lost, a cluster is
+//!    gone), and solve the brightest `detect.max_stars` isolated ones. The solver still verifies every candidate
+//!    against the whole catalog, so this changes what is tried, not what is accepted.
+//!
+//! The stop callback is shared by every solve of the call (one budget for the frame). The core reads no clock:
+//! a caller that wants the time spent in detection and in solving passes one (`clock_s`, seconds from any
+//! origin), and [`ImageSolve::detect_time_s`] / [`ImageSolve::solve_time_s`] add up the intervals.
+//!
+//! # Caveats
+//!
+//! The isolation filter is `O(n log n + n k)` for `n` detections with `k` neighbours within the radius in x
+//! (a sweep over x-sorted points); `crowded_max_detections` bounds `n`.
+
+use crate::detect::image::AnyFrame;
+use crate::detect::{DetectConfig, Detections, Detector, FrameStatus};
+use crate::error::{Error, Result};
+
+use super::{Optics, PatternIndex, SolveOutcome, SolveParams, Solver};
+use crate::catalog::Catalog;
+
+/// Settings of [`ImageSolver`] (module docs for what each step does).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImageSolveConfig {
+    /// Detection of step 1 (its `max_stars` is also how many detections are solved).
+    pub detect: DetectConfig,
+    /// Fewer stars than this from step 1 trigger the local-background retry (0: never).
+    pub min_detections: usize,
+    /// Cell of the local background of that retry, pixels (`None`: no retry).
+    pub retry_local_background_cell_px: Option<usize>,
+    /// Isolation radius of the crowded-frame retry, as a fraction of the frame's larger side (`None`: no retry).
+    pub crowded_isolation_radius_frac: Option<f64>,
+    /// Detections the crowded-frame retry looks at before the isolation filter.
+    pub crowded_max_detections: usize,
+}
+
+impl Default for ImageSolveConfig {
+    fn default() -> Self {
+        ImageSolveConfig {
+            detect: DetectConfig::default(),
+            min_detections: 8,
+            retry_local_background_cell_px: Some(32),
+            crowded_isolation_radius_frac: Some(0.05),
+            crowded_max_detections: 1000,
+        }
+    }
+}
+
+impl ImageSolveConfig {
+    /// Errors with [`Error::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        self.detect.validate()?;
+        if let Some(c) = self.retry_local_background_cell_px {
+            DetectConfig { local_background_cell_px: Some(c), ..self.detect }
+                .validate()
+                .map_err(|_| Error::invalid("retry_local_background_cell_px", c, "a valid local background cell"))?;
+        }
+        if let Some(f) = self.crowded_isolation_radius_frac {
+            if !(f.is_finite() && f > 0.0 && f < 1.0) {
+                return Err(Error::invalid("crowded_isolation_radius_frac", f, "finite, in (0, 1)"));
+            }
+        }
+        if self.crowded_max_detections == 0 {
+            return Err(Error::invalid("crowded_max_detections", 0, ">= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Which detection the returned centroids come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DetectionAttempt {
+    /// Step 1: the configured detection.
+    Primary,
+    /// Step 2: the local-background retry.
+    LocalBackground,
+    /// Step 4: the isolated detections of a crowded frame.
+    Isolated,
+}
+
+impl DetectionAttempt {
+    /// Stable short name (`"primary"`, `"local_background"`, `"isolated"`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            DetectionAttempt::Primary => "primary",
+            DetectionAttempt::LocalBackground => "local_background",
+            DetectionAttempt::Isolated => "isolated",
+        }
+    }
+}
+
+/// The result of [`ImageSolver::solve`]; the centroids behind it are [`ImageSolver::centroids`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageSolve {
+    /// The solve, or `None` when the frame was unusable (`status` says why) and no solve was tried.
+    pub outcome: Option<SolveOutcome>,
+    /// Status of the step-1 detection.
+    pub status: FrameStatus,
+    /// Which detection the centroids (and the outcome) come from.
+    pub attempt: DetectionAttempt,
+    /// Time in detection (every attempt), seconds by the caller's clock; 0 without one.
+    pub detect_time_s: f64,
+    /// Time in the solver (every attempt), seconds by the caller's clock; 0 without one.
+    pub solve_time_s: f64,
+}
+
+/// Image -> attitude with reusable buffers (module docs). One per thread.
+#[derive(Debug)]
+pub struct ImageSolver {
+    cfg: ImageSolveConfig,
+    primary: Detector,
+    local: Option<Detector>,
+    crowded: Option<Detector>,
+    detections: Detections,
+    retry: Detections,
+    solver: Solver,
+    xy_px: Vec<[f64; 2]>,
+    sigma_px: Vec<f64>,
+    iso_xy_px: Vec<[f64; 2]>,
+    iso_sigma_px: Vec<f64>,
+    crowded_xy_px: Vec<[f64; 2]>,
+    order: Vec<usize>,
+    crowded_neighbour: Vec<bool>,
+}
+
+impl ImageSolver {
+    /// An image solver with `cfg` (validated).
+    pub fn new(cfg: ImageSolveConfig) -> Result<Self> {
+        cfg.validate()?;
+        let local = cfg
+            .retry_local_background_cell_px
+            .map(|c| Detector::new(DetectConfig { local_background_cell_px: Some(c), ..cfg.detect }))
+            .transpose()?;
+        let crowded = cfg
+            .crowded_isolation_radius_frac
+            .map(|_| {
+                Detector::new(DetectConfig {
+                    local_background_cell_px: None,
+                    max_stars: cfg.crowded_max_detections,
+                    ..cfg.detect
+                })
+            })
+            .transpose()?;
+        Ok(ImageSolver {
+            cfg,
+            primary: Detector::new(cfg.detect)?,
+            local,
+            crowded,
+            detections: Detections::default(),
+            retry: Detections::default(),
+            solver: Solver::new(),
+            xy_px: Vec::new(),
+            sigma_px: Vec::new(),
+            iso_xy_px: Vec::new(),
+            iso_sigma_px: Vec::new(),
+            crowded_xy_px: Vec::new(),
+            order: Vec::new(),
+            crowded_neighbour: Vec::new(),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ImageSolveConfig {
+        &self.cfg
+    }
+
+    /// The centroids (pixels) and their 1-sigma (pixels) the last solve used, brightest first.
+    pub fn centroids(&self) -> (&[[f64; 2]], &[f64]) {
+        (&self.xy_px, &self.sigma_px)
+    }
+
+    /// Steps 1-4 of the module docs on `frame`. Errors only for bad input: [`Error::Shape`] for a camera of
+    /// another size than the frame, and the solver's (an index of another catalog, invalid `params` or optics);
+    /// failing to solve is an outcome.
+    pub fn solve(
+        &mut self,
+        frame: &AnyFrame<'_>,
+        catalog: &Catalog,
+        index: &PatternIndex,
+        optics: Optics<'_>,
+        params: &SolveParams,
+        should_stop: &mut dyn FnMut(usize) -> bool,
+        clock_s: Option<&dyn Fn() -> f64>,
+    ) -> Result<ImageSolve> {
+        params.validate()?;
+        let now = || clock_s.map_or(0.0, |c| c());
+        if let Optics::Camera(c) = optics {
+            if (c.width_px() as usize, c.height_px() as usize) != (frame.width(), frame.height()) {
+                return Err(Error::Shape(format!(
+                    "the frame is {}x{} px, the camera {}x{} px",
+                    frame.width(),
+                    frame.height(),
+                    c.width_px(),
+                    c.height_px()
+                )));
+            }
+        }
+        let mut t = now();
+        let (mut detect_time_s, mut solve_time_s) = (0.0, 0.0);
+        let mut lap = |acc: &mut f64| {
+            let t1 = now();
+            *acc += t1 - t;
+            t = t1;
+        };
+        self.primary.detect_any_into(frame, &mut self.detections);
+        let status = self.detections.status;
+        let mut attempt = DetectionAttempt::Primary;
+        self.xy_px.clear();
+        self.sigma_px.clear();
+        let usable = status.is_usable() || status == FrameStatus::TooManyCrossings;
+        if usable && self.detections.stars.len() < self.cfg.min_detections {
+            if let Some(local) = self.local.as_mut() {
+                local.detect_any_into(frame, &mut self.retry);
+                if self.retry.stars.len() > self.detections.stars.len() {
+                    std::mem::swap(&mut self.detections, &mut self.retry);
+                    attempt = DetectionAttempt::LocalBackground;
+                }
+            }
+        }
+        lap(&mut detect_time_s);
+        let done = |outcome, attempt, detect_time_s, solve_time_s| {
+            Ok(ImageSolve { outcome, status, attempt, detect_time_s, solve_time_s })
+        };
+        if !usable {
+            return done(None, attempt, detect_time_s, solve_time_s);
+        }
+        for s in &self.detections.stars {
+            self.xy_px.push([s.x_px, s.y_px]);
+            self.sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
+        }
+        let outcome =
+            self.solver.solve(catalog, index, &self.xy_px, Some(&self.sigma_px), optics, params, should_stop)?;
+        lap(&mut solve_time_s);
+        let (true, Some(frac), Some(crowded)) = (
+            matches!(outcome, SolveOutcome::NoMatch { .. }),
+            self.cfg.crowded_isolation_radius_frac,
+            self.crowded.as_mut(),
+        ) else {
+            return done(Some(outcome), attempt, detect_time_s, solve_time_s);
+        };
+        crowded.detect_any_into(frame, &mut self.retry);
+        let radius_px = frac * frame.width().max(frame.height()) as f64;
+        self.crowded_xy_px.clear();
+        self.crowded_xy_px.extend(self.retry.stars.iter().map(|s| [s.x_px, s.y_px]));
+        mark_crowded(&self.crowded_xy_px, radius_px, &mut self.order, &mut self.crowded_neighbour);
+        // The stars are brightest first: the first `max_stars` isolated ones are the brightest isolated.
+        self.iso_xy_px.clear();
+        self.iso_sigma_px.clear();
+        for (s, &crowded) in self.retry.stars.iter().zip(&self.crowded_neighbour) {
+            if !crowded && self.iso_xy_px.len() < self.cfg.detect.max_stars {
+                self.iso_xy_px.push([s.x_px, s.y_px]);
+                self.iso_sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
+            }
+        }
+        lap(&mut detect_time_s);
+        if self.iso_xy_px.len() < 4 {
+            return done(Some(outcome), attempt, detect_time_s, solve_time_s);
+        }
+        let second = self.solver.solve(
+            catalog,
+            index,
+            &self.iso_xy_px,
+            Some(&self.iso_sigma_px),
+            optics,
+            params,
+            should_stop,
+        )?;
+        lap(&mut solve_time_s);
+        if matches!(second, SolveOutcome::Solved(_)) {
+            std::mem::swap(&mut self.xy_px, &mut self.iso_xy_px);
+            std::mem::swap(&mut self.sigma_px, &mut self.iso_sigma_px);
+            return done(Some(second), DetectionAttempt::Isolated, detect_time_s, solve_time_s);
+        }
+        done(Some(outcome), attempt, detect_time_s, solve_time_s)
+    }
+}
+
+/// A detection's sigma, or `default_px` where it is not a usable number.
+fn usable_sigma(sigma_px: f64, default_px: f64) -> f64 {
+    if sigma_px.is_finite() && sigma_px > 0.0 { sigma_px } else { default_px }
+}
+
+/// Sets `crowded[i]` for every point with another point within `radius_px` (both members of a pair), by a sweep
+/// over the points sorted by x (`order` is scratch). Non-finite points are crowded (never kept).
+pub fn mark_crowded(pts: &[[f64; 2]], radius_px: f64, order: &mut Vec<usize>, crowded: &mut Vec<bool>) {
+    crowded.clear();
+    crowded.extend(pts.iter().map(|p| !(p[0].is_finite() && p[1].is_finite())));
+    order.clear();
+    order.extend((0..pts.len()).filter(|&i| !crowded[i]));
+    order.sort_by(|&a, &b| pts[a][0].total_cmp(&pts[b][0]));
+    let r2 = radius_px * radius_px;
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            let dx = pts[j][0] - pts[i][0];
+            if dx > radius_px {
+                break;
+            }
+            let dy = pts[j][1] - pts[i][1];
+            if dx * dx + dy * dy <= r2 {
+                crowded[i] = true;
+                crowded[j] = true;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crowded_pairs_and_isolated_points() {
+        let pts = [[0.0, 0.0], [3.0, 4.0], [100.0, 100.0], [f64::NAN, 1.0], [200.0, 0.0], [205.0, 0.1]];
+        let (mut order, mut crowded) = (Vec::new(), Vec::new());
+        mark_crowded(&pts, 5.0, &mut order, &mut crowded);
+        assert_eq!(crowded, vec![true, true, false, true, false, false]);
+        mark_crowded(&pts, 5.01, &mut order, &mut crowded);
+        assert_eq!(crowded, vec![true, true, false, true, true, true]);
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let bad = ImageSolveConfig { crowded_isolation_radius_frac: Some(1.5), ..Default::default() };
+        assert!(ImageSolver::new(bad).unwrap_err().to_string().contains("crowded_isolation_radius_frac"));
+        let bad = ImageSolveConfig { crowded_max_detections: 0, ..Default::default() };
+        assert!(ImageSolver::new(bad).unwrap_err().to_string().contains("crowded_max_detections"));
+        let bad = ImageSolveConfig { retry_local_background_cell_px: Some(0), ..Default::default() };
+        assert!(ImageSolver::new(bad).unwrap_err().to_string().contains("retry_local_background_cell_px"));
+    }
+}
