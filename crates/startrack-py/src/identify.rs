@@ -354,7 +354,7 @@ impl PySolver {
         max_candidates: Option<usize>,
     ) -> PyResult<PySolveResult> {
         let view = xy_px.as_array();
-        if view.ncols() != 2 && view.len() != 0 {
+        if view.ncols() != 2 && !view.is_empty() {
             return Err(ShapeError::new_err(format!("xy_px must have shape (N, 2), got {:?}", view.shape())));
         }
         let xy: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();

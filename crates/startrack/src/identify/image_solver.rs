@@ -188,6 +188,7 @@ impl ImageSolver {
     /// Steps 1-4 of the module docs on `frame`. Errors only for bad input: [`Error::Shape`] for a camera of
     /// another size than the frame, and the solver's (an index of another catalog, invalid `params` or optics);
     /// failing to solve is an outcome.
+    #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
         frame: &AnyFrame<'_>,
