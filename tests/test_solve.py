@@ -240,8 +240,9 @@ def _reference() -> list[dict[str, str]]:
         return list(csv.DictReader(fh, delimiter="\t"))
 
 
-#: Frames not yet within the acceptance bounds (docs/identify.md, "Real frames"): xfail, not skipped, so that a fix
-#: shows up as XPASS.
+#: Frames not within the acceptance bounds, with the evidence that the reference FOV there is not reproducible from
+#: the stars (docs/identify.md, "Why three frames miss the reference FOV"): xfail, not skipped, so that a fix shows
+#: up as XPASS.
 KNOWN_MISSES = {
     "cedar-contrib/tree.jpg": "solved (isolated-detection retry), boresight 18 arcsec, FOV 0.40 % above the reference",
     "cedar-contrib/roof.jpg": "solved, boresight 10 arcsec, FOV 0.36 % above the reference (half the frame covered)",
