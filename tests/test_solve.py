@@ -179,18 +179,47 @@ def test_index_cache_and_file_errors(catalog: _core.Catalog, tmp_path: Path, mon
     assert idx.file_size_bytes <= 20_000_000
 
 
-def test_wcs_header_maps_stars(catalog: _core.Catalog, solver: Solver) -> None:
-    astropy_wcs = pytest.importorskip("astropy.wcs")
-    xy, cam, q = synthetic(catalog, 21, 15.0)
-    res = solver.solve(xy, width_px=1024, height_px=768, fov_estimate_deg=15.0)
-    assert res.solved
-    w = astropy_wcs.WCS(wcs_header(res, 1024, 768))
+def _wcs_errors_px(hdr, catalog: _core.Catalog, res) -> np.ndarray:
+    """Distance between each identified star's centroid and where the header's WCS puts its catalog star, px."""
+    import warnings
+
+    from astropy.wcs import WCS, FITSFixedWarning
+
+    with warnings.catch_warnings():  # a header-only WCS (NAXIS = 0) has "more axes than the image"
+        warnings.simplefilter("ignore", FITSFixedWarning)
+        w = WCS(hdr)
     v = catalog.v_icrs[res.match_catalog_index]
     ra = np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360
     dec = np.degrees(np.arcsin(v[:, 2]))
     px, py = w.all_world2pix(ra, dec, 1)
     # FITS pixels are ours + 0.5.
-    assert np.max(np.hypot(px - 0.5 - res.match_xy_px[:, 0], py - 0.5 - res.match_xy_px[:, 1])) < 1.5
+    return np.hypot(px - 0.5 - res.match_xy_px[:, 0], py - 0.5 - res.match_xy_px[:, 1])
+
+
+def test_wcs_header_maps_stars(catalog: _core.Catalog, solver: Solver) -> None:
+    """The FITS WCS of a solution maps every identified star to its centroid: TAN for a pinhole (within the
+    0.2 px centroid noise), TAN-SIP for a camera with strong distortion (k1 = -0.3, 20 deg: 7 px at the corners,
+    the pinhole header would be off by that much), and for the inverse direction too."""
+    xy, cam, q = synthetic(catalog, 21, 15.0)
+    res = solver.solve(xy, width_px=1024, height_px=768, fov_estimate_deg=15.0)
+    assert res.solved
+    hdr = wcs_header(res, 1024, 768)
+    assert hdr["CTYPE1"] == "RA---TAN" and "A_ORDER" not in hdr
+    assert np.max(_wcs_errors_px(hdr, catalog, res)) < 1.0
+
+    rng = np.random.default_rng(4)
+    f = 1024 / 2 / math.tan(math.radians(10.0))
+    dcam = _core.Camera(1024, 768, f, k1=-0.3)
+    q = Rotation.random(random_state=rng).as_quat()
+    stars = catalog.stars_in_field(dcam, q)
+    xy = stars.pixel_xy[:60] + rng.normal(0.0, 0.05, size=(min(len(stars), 60), 2))
+    res = solver.solve(xy, camera=dcam)
+    assert res.solved
+    hdr = wcs_header(res, 1024, 768, camera=dcam)
+    assert hdr["CTYPE1"] == "RA---TAN-SIP" and hdr["A_ORDER"] >= 3 and hdr["AP_ORDER"] == hdr["A_ORDER"]
+    assert np.max(_wcs_errors_px(hdr, catalog, res)) < 0.3
+    pinhole = wcs_header(res, 1024, 768, camera=_core.Camera(1024, 768, f))
+    assert np.max(_wcs_errors_px(pinhole, catalog, res)) > 2.0  # what the SIP terms repair
 
 
 def test_cli_solve_centroids(catalog: _core.Catalog, tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -381,7 +410,13 @@ def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureF
         ring = lime[max(y - 11, 0): y + 12, max(x - 11, 0): x + 12]
         assert ring.sum() >= 10, f"no circle around HIP {m['hip']}"
 
-    w = WCS(fits.getheader(wcs_file))
+    import warnings
+
+    from astropy.wcs import FITSFixedWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FITSFixedWarning)
+        w = WCS(fits.getheader(wcs_file))
     cat = load_catalog()
     hip_index = {int(h): i for i, h in enumerate(np.asarray(cat.hip))}
     v = np.asarray(cat.v_icrs).reshape(-1, 3)
@@ -396,3 +431,58 @@ def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureF
     before = ov.read_bytes()
     assert cli_main(["solve", str(img), "--overlay", str(ov)]) == 2
     assert "not overwritten" in capsys.readouterr().err and ov.read_bytes() == before
+
+
+@pytest.fixture(scope="module")
+def simulated_frame_and_truth():
+    from startrack.camera import default_camera
+    from startrack.simulate import simulate_frame
+
+    q = Rotation.random(random_state=np.random.default_rng(21)).as_quat()
+    return simulate_frame(default_camera(), q, seed=21).image, q
+
+
+@pytest.mark.parametrize("fmt", ["fits", "tif16", "tif8", "png16", "png8", "jpg", "bmp"])
+def test_solve_every_image_format(fmt: str, simulated_frame_and_truth, tmp_path: Path,
+                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """``startrack solve`` reads FITS, 16- and 8-bit TIFF and PNG, JPEG and BMP and solves the same simulated
+    frame from each within 10 arcsec of the truth (8-bit files: a linear stretch of the 16-bit frame)."""
+    from astropy.io import fits
+    from PIL import Image
+
+    img16, q = simulated_frame_and_truth
+    img16 = np.asarray(img16, dtype=np.uint16)
+    lo, hi = np.percentile(img16, 1.0), float(img16.max())
+    img8 = np.clip((img16 - lo) / (hi - lo) * 250.0 + 5.0, 0, 255).astype(np.uint8)
+    path = tmp_path / f"frame.{fmt.rstrip('0123456789')}"
+    if fmt == "fits":
+        fits.PrimaryHDU(img16).writeto(path)
+    elif fmt in ("tif16", "png16"):
+        Image.fromarray(img16).save(path)
+    else:
+        Image.fromarray(img8).save(path, **({"quality": 95} if fmt == "jpg" else {}))
+    assert cli_main(["solve", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)[0]
+    assert d["status"] == "solved"
+    assert boresight_error_rad(np.asarray(d["quaternion_xyzw"]), q) < 10 * ARCSEC
+
+
+def test_wcs_of_a_distorted_real_frame() -> None:
+    """`virgo.jpg` (20 deg phone lens, k1 fitted): the TAN-SIP header puts every identified star within 1 px of
+    its centroid; a pinhole header of the same solution is off by several pixels toward the edges."""
+    rows = {r["file"]: r for r in _reference()}
+    if "cedar-contrib/virgo.jpg" not in rows:
+        pytest.skip("no sky-images")
+    from startrack.solve import solve_image
+
+    sol = solve_image(SKY / "cedar-contrib/virgo.jpg", timeout_s=10.0)
+    res = sol.result
+    assert res.solved and res.distortion_k1 is not None and res.distortion_k1 < -0.1
+    cat = load_catalog()
+    hdr = wcs_header(res, sol.width_px, sol.height_px)
+    assert hdr["CTYPE2"] == "DEC--TAN-SIP"
+    assert np.max(_wcs_errors_px(hdr, cat, res)) < 1.0
+    assert res.focal_length_px is not None
+    pinhole = wcs_header(res, sol.width_px, sol.height_px,
+                         camera=_core.Camera(sol.width_px, sol.height_px, res.focal_length_px))
+    assert np.max(_wcs_errors_px(pinhole, cat, res)) > 3.0

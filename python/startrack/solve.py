@@ -321,11 +321,38 @@ def solve_image(
                          out.detect_time_s, res.solve_time_s, time.perf_counter() - t0)
 
 
-def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any = None) -> Header:
-    """A FITS WCS header (TAN, CD matrix) of a solved frame, for a centred pinhole with the solved focal length.
+#: Largest SIP order :func:`wcs_header` tries, and the grid error (pixels) at which it stops raising the order.
+WCS_SIP_MAX_ORDER = 6
+WCS_SIP_TOLERANCE_PX = 0.01
 
-    FITS pixel coordinates are ours + 0.5 (FITS puts the first pixel's centre at 1), axis 1 = column, axis 2 = row
-    in the array's order. Distortion is not represented (no SIP terms).
+
+def _sip_terms(order: int) -> list[tuple[int, int]]:
+    """SIP monomials ``u^p v^q`` with ``2 <= p + q <= order``."""
+    return [(p, n - p) for n in range(2, order + 1) for p in range(n + 1)]
+
+
+def _sip_fit(u: npt.NDArray[np.float64], v: npt.NDArray[np.float64], du: npt.NDArray[np.float64],
+             dv: npt.NDArray[np.float64], order: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                                                            float]:
+    """Least-squares SIP coefficients of ``du, dv`` over ``u, v`` (pixels); returns them and the worst error."""
+    terms = _sip_terms(order)
+    m = np.column_stack([u**p * v**q for p, q in terms])
+    ca = np.linalg.lstsq(m, du, rcond=None)[0]
+    cb = np.linalg.lstsq(m, dv, rcond=None)[0]
+    err = float(np.max(np.hypot(m @ ca - du, m @ cb - dv)))
+    return ca, cb, err
+
+
+def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any = None) -> Header:
+    """A FITS WCS header (TAN, or TAN-SIP when the solution's camera model has distortion) of a solved frame.
+
+    The camera model is ``camera`` when given, else the solved one: a centred pinhole with the solved focal length
+    and, in FOV mode, the fitted radial ``distortion_k1``. CRPIX is the principal point, CRVAL the boresight, the
+    CD matrix the pinhole scale and orientation there. With distortion, the SIP polynomials (forward A/B and
+    inverse AP/BP) are fitted on a 41 x 41 grid of pixels over the frame against the model's exact rays, raising
+    the order from 3 until the worst grid error is below 0.01 px (at most order 6); the achieved errors are written
+    as comments. FITS pixel coordinates are ours + 0.5 (FITS puts the first pixel's centre at 1), axis 1 = column,
+    axis 2 = row in the array's order.
     """
     from astropy.io import fits
     from scipy.spatial.transform import Rotation
@@ -338,29 +365,57 @@ def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any =
     dec = result.dec_deg
     assert q is not None and f is not None and ra is not None and dec is not None
     cam = _as_camera(camera)
-    cx, cy = cam.principal_point_px if cam is not None else (width_px / 2.0, height_px / 2.0)
+    if cam is None:
+        cam = Camera(int(width_px), int(height_px), float(f), principal_point_px=(width_px / 2.0, height_px / 2.0),
+                     k1=float(result.distortion_k1 or 0.0))
+    cx, cy = cam.principal_point_px
     rot = Rotation.from_quat(q)  # cam_from_icrs
     a, d = np.radians(ra), np.radians(dec)
     east = np.array([-np.sin(a), np.cos(a), 0.0])
     north = np.array([-np.sin(d) * np.cos(a), -np.sin(d) * np.sin(a), np.cos(d)])
     e_cam, n_cam = rot.apply(east), rot.apply(north)
     scale = np.degrees(1.0) / f
+    cd = np.array([[scale * e_cam[0], scale * e_cam[1]], [scale * n_cam[0], scale * n_cam[1]]])
     hdr = fits.Header()
     hdr["WCSAXES"] = 2
-    hdr["CTYPE1"] = "RA---TAN"
-    hdr["CTYPE2"] = "DEC--TAN"
+    distorted = any(getattr(cam, k) != 0.0 for k in ("k1", "k2", "k3", "p1", "p2", "tilt_x_rad", "tilt_y_rad"))
+    hdr["CTYPE1"] = "RA---TAN-SIP" if distorted else "RA---TAN"
+    hdr["CTYPE2"] = "DEC--TAN-SIP" if distorted else "DEC--TAN"
     hdr["CUNIT1"] = "deg"
     hdr["CUNIT2"] = "deg"
     hdr["CRPIX1"] = cx + 0.5
     hdr["CRPIX2"] = cy + 0.5
     hdr["CRVAL1"] = ra
     hdr["CRVAL2"] = dec
-    hdr["CD1_1"] = scale * e_cam[0]
-    hdr["CD1_2"] = scale * e_cam[1]
-    hdr["CD2_1"] = scale * n_cam[0]
-    hdr["CD2_2"] = scale * n_cam[1]
+    hdr["CD1_1"], hdr["CD1_2"] = cd[0]
+    hdr["CD2_1"], hdr["CD2_2"] = cd[1]
     hdr["RADESYS"] = "ICRS"
-    hdr["COMMENT"] = "startrack lost-in-space solution (pinhole, no distortion terms)"
+    hdr["IMAGEW"] = int(width_px)
+    hdr["IMAGEH"] = int(height_px)
+    if not distorted:
+        hdr["COMMENT"] = "startrack lost-in-space solution (pinhole camera model: no distortion terms)"
+        return hdr
+    gx, gy = np.meshgrid(np.linspace(0.0, width_px, 41), np.linspace(0.0, height_px, 41))
+    pix = np.column_stack([gx.ravel(), gy.ravel()])
+    rays = cam.pixel_to_ray(pix)
+    ok = np.all(np.isfinite(rays), axis=1) & (rays[:, 2] > 0)
+    pix, rays = pix[ok], rays[ok]
+    # Intermediate world coordinates (gnomonic about the boresight, degrees), then pixel offsets by CD^-1.
+    xi_eta = np.degrees(np.column_stack([rays @ e_cam, rays @ n_cam]) / rays[:, 2:3])
+    uv_true = np.linalg.solve(cd, xi_eta.T).T
+    u, v = pix[:, 0] - cx, pix[:, 1] - cy
+    for order in range(3, WCS_SIP_MAX_ORDER + 1):
+        ca, cb, err = _sip_fit(u, v, uv_true[:, 0] - u, uv_true[:, 1] - v, order)
+        cap, cbp, err_inv = _sip_fit(uv_true[:, 0], uv_true[:, 1], u - uv_true[:, 0], v - uv_true[:, 1], order)
+        if max(err, err_inv) < WCS_SIP_TOLERANCE_PX:
+            break
+    for prefix, order_key, coeffs in (("A", "A_ORDER", ca), ("B", "B_ORDER", cb), ("AP", "AP_ORDER", cap),
+                                      ("BP", "BP_ORDER", cbp)):
+        hdr[order_key] = order
+        for (pp, qq), c in zip(_sip_terms(order), coeffs, strict=True):
+            hdr[f"{prefix}_{pp}_{qq}"] = float(c)
+    hdr["COMMENT"] = "startrack lost-in-space solution; SIP terms represent the camera model's distortion"
+    hdr["COMMENT"] = f"SIP fit over the frame: worst error {err:.4f} px forward, {err_inv:.4f} px inverse"
     return hdr
 
 

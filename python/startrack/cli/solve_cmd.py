@@ -17,7 +17,6 @@ import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from startrack.solve import DEFAULT_MAX_CENTROIDS
 
 
@@ -130,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             hdr = wcs_header(res, w, h, camera)
             from astropy.io import fits
 
-            fits.PrimaryHDU(data=np.zeros((0,), dtype=np.uint8), header=hdr).writeto(args.wcs)
+            fits.PrimaryHDU(header=hdr).writeto(args.wcs)  # header only (NAXIS = 0), as astrometry.net's .wcs
         results.append(d)
         if not args.json:
             print(_text(os.fspath(path), d))
