@@ -1067,7 +1067,7 @@ impl Solver {
         // The angle between the rays of opposite edge midpoints (the camera's definition; for a pinhole
         // `2 atan(W / 2F)`), with the fitted distortion in FOV mode.
         let (fov_x_rad, fov_y_rad) = (cam.fov_x_rad(), cam.fov_y_rad());
-        let optics_sigma = if frame.known { OpticsSigma::default() } else { self.optics_sigma(xy, frame, optics, f) };
+        let optics_sigma = if frame.known { OpticsSigma::default() } else { self.optics_sigma(xy, frame, f) };
         Ok(Some(Solution {
             cam_from_icrs: q,
             pointing: pointing_from_cam_from_icrs(&q),
@@ -1088,7 +1088,7 @@ impl Solver {
 
     /// [`OpticsSigma`] of the final FOV-mode fit at `(f, self.k1)` over the final matches (`self.field` projected at
     /// the final attitude).
-    fn optics_sigma(&self, xy: &[[f64; 2]], frame: &Frame, optics: Optics<'_>, f: f64) -> OpticsSigma {
+    fn optics_sigma(&self, xy: &[[f64; 2]], frame: &Frame, f: f64) -> OpticsSigma {
         let with_k1 = self.k1 != 0.0;
         let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1);
         let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
@@ -1102,20 +1102,25 @@ impl Solver {
         let cov = inv * (chi2 / (n_obs - n_par) as f64);
         let var_f = cov[(3, 3)].max(0.0);
         let var_k = if with_k1 { cov[(4, 4)].max(0.0) } else { 0.0 };
-        // d(FOV)/d(F, k1) by central differences of the camera model (steps far inside the sigmas, far above
-        // rounding); a perturbed model the camera refuses contributes nothing.
-        let fov_at = |df: f64, dk: f64| -> Option<(f64, f64)> {
-            match Self::camera_for(frame, optics, f + df, self.k1 + dk) {
-                Ok(Some(c)) => Some((c.fov_x_rad(), c.fov_y_rad())),
-                _ => None,
-            }
+        // d(FOV)/d(F, k1) by central differences of the FOV-mode model's own rays (`radial_ray`, the model the
+        // final camera is built from; no camera construction, which costs 0.2 ms with distortion). Steps far
+        // inside the sigmas and far above rounding.
+        let (w, h) = (frame.width, frame.height);
+        let fov_at = |ff: f64, kk: f64| -> (f64, f64) {
+            let ray = |p: [f64; 2]| radial_ray(p, frame.center, ff, kk);
+            (
+                angle_between(&ray([0.0, h / 2.0]), &ray([w, h / 2.0])),
+                angle_between(&ray([w / 2.0, 0.0]), &ray([w / 2.0, h])),
+            )
         };
-        let grad = |h: f64, along_f: bool| -> (f64, f64) {
-            let (a, b) = if along_f { (fov_at(h, 0.0), fov_at(-h, 0.0)) } else { (fov_at(0.0, h), fov_at(0.0, -h)) };
-            match (a, b) {
-                (Some(a), Some(b)) => ((a.0 - b.0) / (2.0 * h), (a.1 - b.1) / (2.0 * h)),
-                _ => (0.0, 0.0),
-            }
+        let grad = |step: f64, along_f: bool| -> (f64, f64) {
+            let (a, b) = if along_f {
+                (fov_at(f + step, self.k1), fov_at(f - step, self.k1))
+            } else {
+                (fov_at(f, self.k1 + step), fov_at(f, self.k1 - step))
+            };
+            let g = ((a.0 - b.0) / (2.0 * step), (a.1 - b.1) / (2.0 * step));
+            if g.0.is_finite() && g.1.is_finite() { g } else { (0.0, 0.0) }
         };
         let gf = grad(1e-4 * f, true);
         let gk = if with_k1 { grad(1e-4, false) } else { (0.0, 0.0) };
