@@ -12,7 +12,8 @@ noise with sigma uniform in 0.1-0.3 px per set, ``F`` false stars at uniform pos
 brightest centroids kept. Every solver gets the same centroids and the same FOV knowledge: the true FOV as the
 estimate, with a 1 % maximum error. Times are wall-clock around each solver's Python call (one process at a time,
 after a warm-up solve), so each includes its own binding overhead; startrack's core time is reported too.
-A solution is wrong when its boresight is more than 0.1 deg from the truth. Results: ``benches/results/``.
+A solution is wrong when its boresight is more than 0.1 deg from the truth. For startrack, error / reported 1-sigma
+(attitude about camera x, y, roll; FOV from ``fov_x_sigma_deg``) checks its uncertainty. Results: ``benches/results/``.
 """
 
 from __future__ import annotations
@@ -83,7 +84,8 @@ def run_ours(sets: dict[str, np.ndarray]) -> tuple[list[dict], dict]:
         d = {"solved": r.solved, "time_s": dt, "core_time_s": r.solve_time_s}
         if r.solved:
             d.update(ra_deg=r.ra_deg, dec_deg=r.dec_deg, roll_deg=r.roll_deg, fov_deg=r.fov_x_deg,
-                     q_xyzw=r.quaternion_xyzw.tolist(), cov=r.covariance_cam_rad2.tolist())
+                     q_xyzw=r.quaternion_xyzw.tolist(), cov=r.covariance_cam_rad2.tolist(),
+                     fov_sigma_deg=r.fov_x_sigma_deg)
         out.append(d)
     return out, {"build_time_s": build_s, "size_bytes": index.file_size_bytes, "patterns": len(index)}
 
@@ -108,7 +110,7 @@ def summarise(results: list[dict], sets: dict[str, np.ndarray]) -> dict:
     n = len(results)
     times = np.array([r["time_s"] for r in results]) * 1e3
     bore, roll, fov_err, wrong, solved = [], [], [], 0, 0
-    chi = []
+    chi, fov_chi = [], []
     for t, r in enumerate(results):
         if not r["solved"]:
             continue
@@ -130,6 +132,8 @@ def summarise(results: list[dict], sets: dict[str, np.ndarray]) -> dict:
             d = (Rotation.from_quat(r["q_xyzw"]) * Rotation.from_quat(sets["q_xyzw"][t]).inv()).as_rotvec()
             s = np.sqrt(np.diag(np.array(r["cov"])))
             chi.append((d / s).tolist())
+        if r.get("fov_sigma_deg"):
+            fov_chi.append((r["fov_deg"] - sets["fov_deg"][t]) / r["fov_sigma_deg"])
 
     def q(a: list[float] | np.ndarray, p: float) -> float | None:
         return float(np.percentile(a, p)) if len(a) else None
@@ -153,6 +157,10 @@ def summarise(results: list[dict], sets: dict[str, np.ndarray]) -> dict:
             "rms_x_y_roll": np.sqrt(np.mean(c**2, axis=0)).tolist(),
             "fraction_within_3_sigma_x_y_roll": np.mean(c < 3, axis=0).tolist(),
         }
+    if fov_chi:
+        f = np.abs(np.array(fov_chi))
+        out["fov_error_over_sigma"] = {"n": len(f), "rms": float(np.sqrt(np.mean(f**2))),
+                                       "fraction_within_3_sigma": float(np.mean(f < 3))}
     return out
 
 
