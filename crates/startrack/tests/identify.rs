@@ -80,8 +80,8 @@ fn success_rate_two_false_stars() {
             other => panic!("trial {t}: {other:?}"),
         }
     }
-    // sigma = 0.5 px is assumed while the noise is 0.1-0.3 px, and the focal length is fitted: the errors are
-    // smaller than the covariance says, never much larger.
+    // No sigmas given: the covariance is rescaled by the fit's scatter (covariance_follows_the_scatter_...), so
+    // chi2 with 2 dof has its median near 1.39.
     chi2.sort_by(f64::total_cmp);
     let median = chi2[chi2.len() / 2];
     assert!(median < 2.0, "median chi2 (2 dof) {median}");
@@ -235,11 +235,47 @@ fn sigma_weights_are_used() {
         )
         .unwrap();
     let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
-    let out5 = solve(&fr, fov_optics(&fr, None, 0.0));
+    let sigma5 = vec![0.5; fr.xy.len()];
+    let out5 = Solver::new()
+        .solve(
+            catalog(),
+            index(),
+            &fr.xy,
+            Some(&sigma5),
+            fov_optics(&fr, None, 0.0),
+            &SolveParams::default(),
+            &mut |_| false,
+        )
+        .unwrap();
     let SolveOutcome::Solved(s5) = out5 else { panic!() };
-    // Covariance scales with sigma^2 (0.2 vs the default 0.5 px).
+    // Given sigmas are used: the covariance scales with sigma^2 (0.2 vs 0.5 px; no inflation at this noise).
     let ratio = s.covariance_cam_rad2[(0, 0)] / s5.covariance_cam_rad2[(0, 0)];
     assert!((ratio - 0.16).abs() < 0.02, "{ratio}");
+}
+
+/// Without per-star sigmas the solver's default (0.5 px) is only a placeholder, and the covariance is rescaled by
+/// the fit's reduced chi-square: over 300 random frames (noise 0.1-0.3 px, 2 false stars) the attitude error
+/// over the reported sigma has an RMS within 20 % of 1 about each axis. (With the sigmas given, only inflation
+/// applies: `sigma_weights_are_used`.)
+#[test]
+fn covariance_follows_the_scatter_without_sigmas() {
+    let mut r = rng(19);
+    let mut ss = [0.0; 3];
+    let mut n = 0usize;
+    for t in 0..300 {
+        let fr = frame(&mut r, (10.0, 20.0), 2, 30, 0.0);
+        let SolveOutcome::Solved(s) = solve(&fr, fov_optics(&fr, None, 0.0)) else { continue };
+        assert!(check(&s, &fr), "trial {t}");
+        let d = (s.cam_from_icrs * fr.truth.inverse()).scaled_axis();
+        for (k, acc) in ss.iter_mut().enumerate() {
+            *acc += d[k] * d[k] / s.covariance_cam_rad2[(k, k)];
+        }
+        n += 1;
+    }
+    assert!(n >= 295, "only {n} of 300 solved");
+    let rms = ss.map(|v| (v / n as f64).sqrt());
+    eprintln!("attitude error / sigma RMS (x, y, roll) over {n} frames: {rms:.3?}");
+    assert!(rms.iter().all(|r| (0.8..1.2).contains(r)), "{rms:?}");
 }
 
 #[test]

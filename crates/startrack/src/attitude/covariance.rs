@@ -107,6 +107,16 @@ pub fn inflated_covariance(covariance_cam_rad2: &Matrix3<f64>, loss: f64, n_star
     if chi2.is_finite() && chi2 > 1.0 { covariance_cam_rad2 * chi2 } else { *covariance_cam_rad2 }
 }
 
+/// The covariance scaled by the fit's reduced chi-square, up or down: `P * chi2_reduced` (the a-posteriori
+/// variance factor). For per-star sigmas that are only a placeholder (a caller who gave none gets the solver's
+/// default), the fit's own scatter is the better estimate of the centroid noise, so the reported uncertainty
+/// follows the data in both directions. Keeps `P` when the factor is undefined (fewer than two stars) or zero (a
+/// noise-free fit, where a zero covariance would claim a perfect attitude).
+pub fn rescaled_covariance(covariance_cam_rad2: &Matrix3<f64>, loss: f64, n_stars: usize) -> Matrix3<f64> {
+    let chi2 = reduced_chi_square(loss, n_stars);
+    if chi2.is_finite() && chi2 > 0.0 { covariance_cam_rad2 * chi2 } else { *covariance_cam_rad2 }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::panic)]
 mod tests {

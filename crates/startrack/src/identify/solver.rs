@@ -54,7 +54,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::pattern::{EDGES, bin_of, pattern_geometry};
 use super::pattern_index::PatternIndex;
 use crate::attitude::pointing::{Pointing, pointing_from_cam_from_icrs};
-use crate::attitude::{inflated_covariance, quest_estimate};
+use crate::attitude::{inflated_covariance, quest_estimate, rescaled_covariance};
 use crate::camera::{Camera, CameraParams, focal_length_px_from_fov};
 use crate::catalog::Catalog;
 use crate::error::{Error, Result};
@@ -995,7 +995,13 @@ impl Solver {
                     return Ok(None);
                 };
                 q = est.cam_from_icrs;
-                cov = inflated_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars);
+                // Sigmas from the caller (detection): inflate only, when the fit scatters more than they say.
+                // No sigmas (the default is a placeholder): the fit's own scatter sets the scale, both ways.
+                cov = if sigma_px.is_some() {
+                    inflated_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars)
+                } else {
+                    rescaled_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars)
+                };
                 // Robust scale of the residuals: for 2-D Gaussian errors the median residual is 1.177 sigma, so
                 // outliers (false stars on faint catalog stars) do not widen the next match radius.
                 self.resid.clear();
