@@ -203,3 +203,54 @@ fn pieces() {
     }
     eprintln!("cone query: {:.2} us ({} stars)", best * 1e6, out.len());
 }
+
+/// Profiling target: the slowest 5 % of 2,000 frames with 10 false stars among 30, re-solved 50 times each
+/// (`perf record` this test to see where the p99 goes).
+#[test]
+#[ignore]
+fn slow_frames() {
+    let idx = index();
+    let mut r = rng(7);
+    let mut solver = Solver::new();
+    let params = SolveParams::default();
+    let mut timed = vec![];
+    for _ in 0..2000 {
+        let fr = frame(&mut r, (10.0, 20.0), 10, 30, 0.0);
+        let o = Optics::Fov {
+            width_px: 1024,
+            height_px: 768,
+            fov_estimate_rad: fr.fov_rad,
+            fov_max_error_rad: 0.01 * fr.fov_rad,
+        };
+        let t = std::time::Instant::now();
+        let _ = solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap();
+        timed.push((t.elapsed().as_secs_f64(), fr));
+    }
+    timed.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let slow: Vec<_> = timed.into_iter().take(100).map(|(_, f)| f).collect();
+    let t = std::time::Instant::now();
+    let (mut pat, mut cand) = (0usize, 0usize);
+    for _ in 0..50 {
+        for fr in &slow {
+            let o = Optics::Fov {
+                width_px: 1024,
+                height_px: 768,
+                fov_estimate_rad: fr.fov_rad,
+                fov_max_error_rad: 0.01 * fr.fov_rad,
+            };
+            if let SolveOutcome::Solved(s) =
+                solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap()
+            {
+                pat += s.patterns_tried;
+                cand += s.candidates_tried;
+            }
+        }
+    }
+    let n = 50.0 * slow.len() as f64;
+    eprintln!(
+        "slowest 5 %: {:.3} ms per solve, {:.0} patterns, {:.0} candidates",
+        t.elapsed().as_secs_f64() * 1e3 / n,
+        pat as f64 / n,
+        cand as f64 / n
+    );
+}
