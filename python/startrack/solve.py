@@ -443,6 +443,13 @@ def save_overlay(
     write_overlay_png(path, image, marks)
 
 
+def format_probability(p: float | None) -> str:
+    """A false-match probability for people: ``1.2e-17``, or ``< 1e-300`` where the binomial tail underflowed."""
+    if p is None:
+        return "-"
+    return "< 1e-300" if p < 1e-300 else f"{p:.1e}"
+
+
 def result_to_dict(result: SolveResult) -> dict[str, Any]:
     """A JSON-friendly summary of a result (degrees, arcsec, seconds)."""
     d: dict[str, Any] = {
@@ -507,6 +514,7 @@ __all__ = [
     "Solver",
     "cache_dir",
     "default_solver",
+    "format_probability",
     "load_index",
     "read_centroids_csv",
     "read_image",

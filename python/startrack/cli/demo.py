@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from startrack.camera import default_camera
     from startrack.sensor import sensor_from_camera
     from startrack.simulate import simulate_frame
-    from startrack.solve import solve_image
+    from startrack.solve import format_probability, solve_image
 
     seed = int(args.seed) if args.seed is not None else int(np.random.SeedSequence().entropy % 2**31)
     rng = np.random.default_rng(seed)
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     err = Rotation.from_quat(res.quaternion_xyzw) * Rotation.from_quat(q_true).inv()
     e = np.degrees(err.as_rotvec()) * 3600
     print(f"  solved    {res.n_matches} stars identified in {res.solve_time_s * 1e3:.3f} ms "
-          f"(false-match probability {res.false_match_probability:.1e})")
+          f"(false-match probability {format_probability(res.false_match_probability)})")
     print(f"              {'truth':>12} {'solution':>12}")
     print(f"  RA  [deg]   {frame.ra_deg:12.5f} {res.ra_deg:12.5f}")
     print(f"  Dec [deg]   {frame.dec_deg:12.5f} {res.dec_deg:12.5f}")

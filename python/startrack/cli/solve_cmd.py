@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from startrack.solve import DEFAULT_MAX_CENTROIDS
+from startrack.solve import DEFAULT_MAX_CENTROIDS, format_probability
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -62,7 +62,7 @@ def _text(name: str, d: dict[str, Any]) -> str:
         _optics_line(d),
         f"  quaternion cam_from_icrs (x, y, z, w) = ({', '.join(f'{v:.9f}' for v in d['quaternion_xyzw'])})",
         f"  1-sigma x, y, roll = {s[0]:.2f}, {s[1]:.2f}, {s[2]:.2f} arcsec; RMS residual {d['rms_residual_arcsec']:.2f} arcsec",
-        f"  {len(d['matches'])} stars identified, false-match probability {d['false_match_probability']:.2e}",
+        f"  {len(d['matches'])} stars identified, false-match probability {format_probability(d['false_match_probability'])}",
     ]
     if "detect_time_s" in d:
         lines.append(f"  detection {d['detect_time_s'] * 1e3:.1f} ms, total {d['total_time_s'] * 1e3:.1f} ms")
