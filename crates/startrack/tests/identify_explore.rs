@@ -204,8 +204,9 @@ fn pieces() {
     eprintln!("cone query: {:.2} us ({} stars)", best * 1e6, out.len());
 }
 
-/// Profiling target: the slowest 5 % of 2,000 frames with 10 false stars among 30, re-solved 50 times each
-/// (`perf record` this test to see where the p99 goes).
+/// Profiling target: the 5 % of 2,000 frames with 10 false stars among 30 that need the most patterns (the p99
+/// tail; chosen by pattern count, so the set does not depend on timing noise), re-solved 50 times each
+/// (`perf record` this test to see where the time goes).
 #[test]
 #[ignore]
 fn slow_frames() {
@@ -213,33 +214,30 @@ fn slow_frames() {
     let mut r = rng(7);
     let mut solver = Solver::new();
     let params = SolveParams::default();
-    let mut timed = vec![];
+    let optics = |fr: &Frame| Optics::Fov {
+        width_px: 1024,
+        height_px: 768,
+        fov_estimate_rad: fr.fov_rad,
+        fov_max_error_rad: 0.01 * fr.fov_rad,
+    };
+    let mut by_patterns = vec![];
     for _ in 0..2000 {
         let fr = frame(&mut r, (10.0, 20.0), 10, 30, 0.0);
-        let o = Optics::Fov {
-            width_px: 1024,
-            height_px: 768,
-            fov_estimate_rad: fr.fov_rad,
-            fov_max_error_rad: 0.01 * fr.fov_rad,
+        let out = solver.solve(catalog(), idx, &fr.xy, None, optics(&fr), &params, &mut |_| false).unwrap();
+        let patterns = match out {
+            SolveOutcome::Solved(s) => s.patterns_tried,
+            _ => usize::MAX,
         };
-        let t = std::time::Instant::now();
-        let _ = solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap();
-        timed.push((t.elapsed().as_secs_f64(), fr));
+        by_patterns.push((patterns, fr));
     }
-    timed.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let slow: Vec<_> = timed.into_iter().take(100).map(|(_, f)| f).collect();
+    by_patterns.sort_by_key(|p| std::cmp::Reverse(p.0));
+    let slow: Vec<_> = by_patterns.into_iter().take(100).map(|(_, f)| f).collect();
     let t = std::time::Instant::now();
     let (mut pat, mut cand) = (0usize, 0usize);
     for _ in 0..50 {
         for fr in &slow {
-            let o = Optics::Fov {
-                width_px: 1024,
-                height_px: 768,
-                fov_estimate_rad: fr.fov_rad,
-                fov_max_error_rad: 0.01 * fr.fov_rad,
-            };
             if let SolveOutcome::Solved(s) =
-                solver.solve(catalog(), idx, &fr.xy, None, o, &params, &mut |_| false).unwrap()
+                solver.solve(catalog(), idx, &fr.xy, None, optics(fr), &params, &mut |_| false).unwrap()
             {
                 pat += s.patterns_tried;
                 cand += s.candidates_tried;
@@ -247,10 +245,12 @@ fn slow_frames() {
         }
     }
     let n = 50.0 * slow.len() as f64;
+    let dt = t.elapsed().as_secs_f64();
     eprintln!(
-        "slowest 5 %: {:.3} ms per solve, {:.0} patterns, {:.0} candidates",
-        t.elapsed().as_secs_f64() * 1e3 / n,
+        "slowest 5 %: {:.3} ms per solve, {:.0} patterns, {:.0} candidates, {:.3} us per pattern",
+        dt * 1e3 / n,
         pat as f64 / n,
-        cand as f64 / n
+        cand as f64 / n,
+        dt * 1e6 / pat as f64
     );
 }

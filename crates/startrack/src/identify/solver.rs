@@ -399,6 +399,8 @@ pub struct Solver {
     resid: Vec<f64>,
     /// Record ranges of the buckets one pattern reaches.
     ranges: Vec<(u32, u32)>,
+    /// Sink of the record pre-touch (kept so the loads are not optimised away).
+    touch: u16,
     obs: Vec<Vector3<f64>>,
     refv: Vec<Vector3<f64>>,
     sig: Vec<f64>,
@@ -624,6 +626,15 @@ impl Solver {
                             }
                         }
                         let records = index.records();
+                        // Touch the first record of every range, back to back, so that their cache misses overlap
+                        // (the filter below would otherwise meet them one at a time between its branches).
+                        let mut touch = 0u16;
+                        for &(s0, s1) in &self.ranges[..n_ranges] {
+                            if s0 < s1 {
+                                touch ^= records[s0 as usize].ratios[0];
+                            }
+                        }
+                        self.touch = self.touch.wrapping_add(touch);
                         for r in 0..n_ranges {
                             let (s0, s1) = self.ranges[r];
                             for rec in &records[s0 as usize..s1 as usize] {
