@@ -222,34 +222,24 @@ fn bad_inputs() {
 fn sigma_weights_are_used() {
     let mut r = rng(18);
     let fr = frame(&mut r, (12.0, 14.0), 0, 30, 0.0);
-    let sigma = vec![0.2; fr.xy.len()];
-    let out = Solver::new()
-        .solve(
-            catalog(),
-            index(),
-            &fr.xy,
-            Some(&sigma),
-            fov_optics(&fr, None, 0.0),
-            &SolveParams::default(),
-            &mut |_| false,
-        )
-        .unwrap();
-    let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
-    let sigma5 = vec![0.5; fr.xy.len()];
-    let out5 = Solver::new()
-        .solve(
-            catalog(),
-            index(),
-            &fr.xy,
-            Some(&sigma5),
-            fov_optics(&fr, None, 0.0),
-            &SolveParams::default(),
-            &mut |_| false,
-        )
-        .unwrap();
-    let SolveOutcome::Solved(s5) = out5 else { panic!() };
+    let covariance_xx = |sigma_px: f64| {
+        let sigma = vec![sigma_px; fr.xy.len()];
+        let out = Solver::new()
+            .solve(
+                catalog(),
+                index(),
+                &fr.xy,
+                Some(&sigma),
+                fov_optics(&fr, None, 0.0),
+                &SolveParams::default(),
+                &mut |_| false,
+            )
+            .unwrap();
+        let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
+        s.covariance_cam_rad2[(0, 0)]
+    };
     // Given sigmas are used: the covariance scales with sigma^2 (0.2 vs 0.5 px; no inflation at this noise).
-    let ratio = s.covariance_cam_rad2[(0, 0)] / s5.covariance_cam_rad2[(0, 0)];
+    let ratio = covariance_xx(0.2) / covariance_xx(0.5);
     assert!((ratio - 0.16).abs() < 0.02, "{ratio}");
 }
 
