@@ -486,3 +486,18 @@ def test_wcs_of_a_distorted_real_frame() -> None:
     pinhole = wcs_header(res, sol.width_px, sol.height_px,
                          camera=_core.Camera(sol.width_px, sol.height_px, res.focal_length_px))
     assert np.max(_wcs_errors_px(pinhole, cat, res)) > 3.0
+
+
+def test_cli_unusable_frame_is_one_line_and_status_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A black image is not a user mistake: one line saying the frame is unusable and why, exit status 1 (not
+    solved), and the JSON names the detector's frame status."""
+    from PIL import Image
+
+    black = tmp_path / "black.png"
+    Image.fromarray(np.zeros((64, 64), np.uint8)).save(black)
+    assert cli_main(["solve", str(black)]) == 1
+    out = capsys.readouterr().out.strip()
+    assert out.endswith("unusable frame (blank): no solve tried") and "\n" not in out
+    assert cli_main(["solve", str(black), "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)[0]
+    assert d["status"] == "unusable_frame" and d["frame_status"] == "blank"

@@ -53,6 +53,8 @@ def _optics_line(d: dict[str, Any]) -> str:
 
 
 def _text(name: str, d: dict[str, Any]) -> str:
+    if d["status"] == "unusable_frame":
+        return f"{name}: unusable frame ({d.get('frame_status', '?')}): no solve tried"
     if d["status"] != "solved":
         return f"{name}: {d['status']} ({d['candidates_tried']} candidates, {d['solve_time_s'] * 1e3:.2f} ms)"
     s = d["sigma_cam_arcsec"]
@@ -65,7 +67,8 @@ def _text(name: str, d: dict[str, Any]) -> str:
         f"  {len(d['matches'])} stars identified, false-match probability {format_probability(d['false_match_probability'])}",
     ]
     if "detect_time_s" in d:
-        lines.append(f"  detection {d['detect_time_s'] * 1e3:.1f} ms, total {d['total_time_s'] * 1e3:.1f} ms")
+        retry = "" if d.get("detection_attempt", "primary") == "primary" else f" ({d['detection_attempt']} retry)"
+        lines.append(f"  detection {d['detect_time_s'] * 1e3:.1f} ms{retry}, total {d['total_time_s'] * 1e3:.1f} ms")
     return "\n".join(lines)
 
 
@@ -107,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
                               max_centroids=args.max_centroids, timeout_s=args.timeout_s)
             res, w, h = sol.result, sol.width_px, sol.height_px
             d = result_to_dict(res)
-            d.update(detect_time_s=sol.detect_time_s, total_time_s=sol.total_time_s, n_detections=len(sol.xy_px))
+            d.update(detect_time_s=sol.detect_time_s, total_time_s=sol.total_time_s, n_detections=len(sol.xy_px),
+                     frame_status=sol.frame_status, detection_attempt=sol.attempt)
             if args.overlay:
                 save_overlay(read_image(path), res, args.overlay, sol.xy_px)
         else:
