@@ -509,3 +509,59 @@ fn fov_sigma_matches_the_scatter() {
     let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
     assert_eq!(s.optics_sigma, startrack::identify::OpticsSigma::default());
 }
+
+/// Pixel values for the image-solver fuzz: noise, stars-like spikes, and the values that break naive code.
+fn pixel_value() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        6 => 0.0f32..200.0,
+        1 => 1e3f32..6e4,
+        1 => Just(f32::NAN),
+        1 => Just(f32::INFINITY),
+        1 => Just(f32::NEG_INFINITY),
+        1 => Just(f32::MAX),
+        1 => Just(-1e30f32),
+        1 => Just(0.0f32),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 64,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261213), failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+    /// The image solver takes any frame (sizes 1-48 px a side, NaN, infinities, huge and negative values) without
+    /// a panic or a hang: an outcome (unusable, too few stars, no match) or a typed error, never a solution on
+    /// such noise, and its centroids and sigmas are finite.
+    #[test]
+    fn image_solver_takes_any_frame(
+        (w, h, px) in (1usize..48, 1usize..48).prop_flat_map(|(w, h)| (Just(w), Just(h), proptest::collection::vec(pixel_value(), w * h))),
+        as_u16 in any::<bool>(),
+    ) {
+        use startrack::detect::image::{AnyFrame, Frame as ImageFrame};
+        use startrack::identify::{ImageSolveConfig, ImageSolver};
+        let mut solver = ImageSolver::new(ImageSolveConfig::default()).unwrap();
+        let optics = Optics::Fov {
+            width_px: w as u32,
+            height_px: h as u32,
+            fov_estimate_rad: 20.0 * DEG,
+            fov_max_error_rad: 10.0 * DEG,
+        };
+        let params = SolveParams { max_candidates: 2000, ..SolveParams::default() };
+        let u16s: Vec<u16> = px.iter().map(|v| if v.is_finite() { v.clamp(0.0, 65535.0) as u16 } else { 65535 }).collect();
+        let frame = if as_u16 {
+            AnyFrame::U16(ImageFrame::contiguous(&u16s, w, h).unwrap())
+        } else {
+            AnyFrame::F32(ImageFrame::contiguous(&px, w, h).unwrap())
+        };
+        match solver.solve(&frame, catalog(), index(), optics, &params, &mut |_| false, None) {
+            Ok(out) => {
+                prop_assert!(!matches!(out.outcome, Some(SolveOutcome::Solved(_))), "solved noise: {out:?}");
+                let (xy, sigma) = solver.centroids();
+                prop_assert!(xy.iter().all(|p| p[0].is_finite() && p[1].is_finite()));
+                prop_assert!(sigma.iter().all(|s| s.is_finite() && *s > 0.0));
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+    }
+}
