@@ -78,6 +78,10 @@ def test_zenith_series_drifts_at_the_sidereal_rate() -> None:
     assert st.rms_dec_arcsec < 3.0
     assert st.rms_roll_arcsec < 10.0
     assert st.rms_cross_err_arcsec < 5.0
+    # About a line in time (the precession ramp removed) the Dec scatter is the tracker's own: within a factor 2
+    # of its QUEST sigma, and never above the RMS about the mean.
+    assert st.rms_dec_detrended_arcsec <= st.rms_dec_arcsec and st.rms_roll_detrended_arcsec <= st.rms_roll_arcsec
+    assert 0.5 * st.mean_sigma_cross_arcsec < st.rms_dec_detrended_arcsec < 2.0 * st.mean_sigma_cross_arcsec
     # Dec of the zenith = site latitude to precession/geodetic effects (< 0.3 deg).
     assert abs(float(np.nanmean(s.dec_deg)) - 34.2) < 0.3
 

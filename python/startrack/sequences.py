@@ -149,7 +149,11 @@ class SeriesStats:
     n_frames, n_valid : int
         Frames processed; frames with a valid attitude (acquired or tracking).
     rms_dec_arcsec, rms_roll_arcsec : float
-        RMS about the mean of declination and roll.
+        RMS about the mean of declination and roll (the paper's figure).
+    rms_dec_detrended_arcsec, rms_roll_detrended_arcsec : float
+        RMS about a least-squares line in time: the noise without a slow drift. For the ``zenith`` series the
+        drift is physical (the Earth-fixed zenith of date, expressed in ICRS, moves with precession as RA sweeps;
+        docs/tracking.md), so these are the tracker's own scatter.
     rms_ra_arcsec : float
         RMS of RA about a least-squares line (the drift removed), as an RA angle.
     rms_ra_cosdec_arcsec : float
@@ -166,6 +170,8 @@ class SeriesStats:
     n_valid: int
     rms_dec_arcsec: float
     rms_roll_arcsec: float
+    rms_dec_detrended_arcsec: float
+    rms_roll_detrended_arcsec: float
     rms_ra_arcsec: float
     rms_ra_cosdec_arcsec: float
     ra_rate_deg_s: float
@@ -248,7 +254,7 @@ def series_stats(s: Series) -> SeriesStats:
     n = int(v.sum())
     nan = float("nan")
     if n < 3:
-        return SeriesStats(len(s.time_s), n, nan, nan, nan, nan, nan, nan, nan, nan, nan)
+        return SeriesStats(len(s.time_s), n, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan)
     t = s.time_s[v]
     ra = np.unwrap(np.radians(s.ra_deg[v]))  # the 360 -> 0 jump of Fig. 19 removed
     dec = s.dec_deg[v]
@@ -256,6 +262,11 @@ def series_stats(s: Series) -> SeriesStats:
     slope, icpt = np.polyfit(t, ra, 1)
     ra_res = np.degrees(ra - (slope * t + icpt)) * ARCSEC_PER_DEG
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+
+    def about_line(y_deg: npt.NDArray[np.float64]) -> float:
+        """RMS about the least-squares line in time, arcsec."""
+        return rms((y_deg - np.polyval(np.polyfit(t, y_deg, 1), t)) * ARCSEC_PER_DEG)
+
     cosd = math.cos(math.radians(float(np.mean(dec))))
     b_est = _boresight(s.ra_deg[v], dec)
     b_true = _boresight(s.true_ra_deg[v], s.true_dec_deg[v])
@@ -267,6 +278,8 @@ def series_stats(s: Series) -> SeriesStats:
         n_valid=n,
         rms_dec_arcsec=float(np.std(dec) * ARCSEC_PER_DEG),
         rms_roll_arcsec=float(np.std(roll) * ARCSEC_PER_DEG),
+        rms_dec_detrended_arcsec=about_line(dec),
+        rms_roll_detrended_arcsec=about_line(roll),
         rms_ra_arcsec=rms(ra_res),
         rms_ra_cosdec_arcsec=rms(ra_res) * cosd,
         ra_rate_deg_s=float(np.degrees(slope)),
@@ -483,8 +496,9 @@ def plot_series(s: Series, path: str) -> None:
         a.grid(alpha=0.3)
     ax[0].set_title(f"RA: rate {st.ra_rate_deg_s * 3600:.3f} arcsec/s, RMS after removal "
                     f"{st.rms_ra_arcsec:.2f}\" ({st.rms_ra_cosdec_arcsec:.2f}\" on sky)", fontsize=9)
-    ax[1].set_title(f"Dec RMS {st.rms_dec_arcsec:.2f}\"", fontsize=9)
-    ax[2].set_title(f"roll RMS {st.rms_roll_arcsec:.2f}\"", fontsize=9)
+    ax[1].set_title(f"Dec RMS {st.rms_dec_arcsec:.2f}\" ({st.rms_dec_detrended_arcsec:.2f}\" about a line)", fontsize=9)
+    ax[2].set_title(f"roll RMS {st.rms_roll_arcsec:.2f}\" ({st.rms_roll_detrended_arcsec:.2f}\" about a line)",
+                    fontsize=9)
     name = {"zenith": "zenith-pointing series (cf. Fig. 19)", "mount": "tracking-mount series (cf. Fig. 21)",
             "slew": "constant-rate slew"}[p.scenario]
     fig.suptitle(f"{name}: {p.n_frames} frames every {p.frame_interval_s} s, exposure {p.exposure_s} s, "

@@ -107,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
     st = series.stats
     print(f"{st.n_valid}/{st.n_frames} valid; RMS Dec {st.rms_dec_arcsec:.2f}\", roll {st.rms_roll_arcsec:.2f}\", "
           f"RA (drift {st.ra_rate_deg_s * 3600:.3f}\"/s removed) {st.rms_ra_arcsec:.2f}\" "
-          f"({st.rms_ra_cosdec_arcsec:.2f}\" on sky)")
+          f"({st.rms_ra_cosdec_arcsec:.2f}\" on sky); about a line in time: Dec {st.rms_dec_detrended_arcsec:.2f}\", "
+          f"roll {st.rms_roll_detrended_arcsec:.2f}\"")
     if args.output is not None:
         _write(series, args.output)
     if args.plot is not None:
