@@ -9,13 +9,21 @@
 //! the read is proportional to the number of crossing pixels. All buffers live in [`Labeler`] and are reused.
 //!
 //! Caveats: the number of runs is capped (`max_runs`): a daylight frame or a lens cap off stops the scan early
-//! with [`ScanOutcome::TooManyRuns`] instead of growing without bound. NaN never crosses a threshold.
+//! with [`ScanOutcome::TooManyRuns`] instead of growing without bound. NaN never crosses a threshold. The run
+//! and region buffers start with room for [`RESERVED_RUNS`] runs (or `max_runs` if smaller), so the
+//! frame-to-frame variation of a star field's run count does not reallocate them; a frame with more runs than
+//! any before grows them (amortised doubling) once.
 
 use super::background::Background;
 use super::image::{Frame, Pixel};
 
 /// Pixels per chunk of the threshold scan.
 const CHUNK: usize = 32;
+
+/// Runs (and regions) the labeller's buffers hold from the first scan on, about 1 MB in all: a star field has
+/// a few hundred runs, and without this headroom a frame with a few more than the last high-water mark would
+/// reallocate (measured by `crates/startrack-alloccheck`).
+pub const RESERVED_RUNS: usize = 4096;
 
 /// A horizontal run of crossing pixels `[x0, x1)` in row `y`.
 #[derive(Debug, Clone, Copy)]
@@ -217,6 +225,11 @@ impl Labeler {
         self.run_stats.clear();
         self.parent.clear();
         self.regions.clear();
+        let headroom = RESERVED_RUNS.min(max_runs);
+        self.runs.reserve(headroom);
+        self.run_stats.reserve(headroom);
+        self.parent.reserve(headroom);
+        self.regions.reserve(headroom);
         self.crossing_px = 0;
         let (w, h) = (frame.width(), frame.height());
         let local = bg.is_local();
@@ -317,6 +330,7 @@ impl Labeler {
         }
         // Regions: sum the runs per root.
         self.root_region.clear();
+        self.root_region.reserve(headroom);
         self.root_region.resize(self.runs.len(), u32::MAX);
         for r in 0..self.runs.len() {
             let root = self.find(r as u32) as usize;

@@ -444,13 +444,19 @@ impl Detector {
         let max_listed = 4 * cfg.max_stars + 64;
         let sharp_limit = cfg.sharp_sigma_min_px.map(reject::sharpness_limit);
         let diffuse_limit = cfg.max_psf_sigma_px.map(reject::diffuse_limit);
+        let n_measure = 2 * cfg.max_stars + 16;
+        // Capacity bounded by the settings (stars <= measured <= n_measure, rejected <= max_listed), reserved
+        // once so later frames never grow these; candidates get the labeller's headroom.
+        out.stars.reserve(n_measure);
+        out.rejected.reserve(max_listed);
         self.cands.clear();
+        self.cands.reserve(self.labeler.regions().len().max(label::RESERVED_RUNS.min(cfg.max_runs)));
         for (k, r) in self.labeler.regions().iter().enumerate() {
             self.cands.push(Cand { idx: k as u32, sum: r.sum });
         }
         self.cands.sort_unstable_by(|a, b| b.sum.total_cmp(&a.sum).then(a.idx.cmp(&b.idx)));
-        let n_measure = 2 * cfg.max_stars + 16;
         self.kept.clear();
+        self.kept.reserve(n_measure);
         let sep2 = cfg.min_separation_px * cfg.min_separation_px;
         for c in 0..self.cands.len() {
             let idx = self.cands[c].idx;

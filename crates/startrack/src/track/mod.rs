@@ -367,6 +367,7 @@ impl<A: Acquirer> Tracker<A> {
     /// A tracker for `camera` over `catalog`, acquiring with `acquirer`. Errors name a bad setting.
     pub fn new(cfg: TrackerConfig, catalog: Arc<Catalog>, camera: Camera, acquirer: A) -> Result<Self> {
         cfg.validate()?;
+        let n = cfg.max_stars;
         Ok(Tracker {
             detector: Detector::new(cfg.detect)?,
             rate: RateFilter::new(cfg.rate_beta, cfg.initial_rate_sigma_rad_s),
@@ -380,19 +381,21 @@ impl<A: Acquirer> Tracker<A> {
             hint_source: None,
             field_scratch: FieldScratch::default(),
             field: Vec::new(),
-            stars: Vec::new(),
-            windows: Vec::new(),
-            results: Vec::new(),
-            psf: Vec::new(),
-            meas_sigma: Vec::new(),
-            psf_sigma: Vec::new(),
-            used: Vec::new(),
-            v_cam: Vec::new(),
-            v_icrs: Vec::new(),
-            sigma_rad: Vec::new(),
-            flux: Vec::new(),
-            flux_next: Vec::new(),
-            law: Vec::new(),
+            // Every per-star buffer holds at most `max_stars` entries: sized once here, so only the field
+            // buffers (catalog-dependent) grow, on the first tracking frames.
+            stars: Vec::with_capacity(n),
+            windows: Vec::with_capacity(n),
+            results: Vec::with_capacity(n),
+            psf: Vec::with_capacity(n),
+            meas_sigma: Vec::with_capacity(n),
+            psf_sigma: Vec::with_capacity(n),
+            used: Vec::with_capacity(n),
+            v_cam: Vec::with_capacity(n),
+            v_icrs: Vec::with_capacity(n),
+            sigma_rad: Vec::with_capacity(n),
+            flux: Vec::with_capacity(n),
+            flux_next: Vec::with_capacity(n),
+            law: Vec::with_capacity(n),
         })
     }
 
