@@ -157,10 +157,13 @@ fn windowed_centroiding_allocates_nothing_after_warm_up() {
     windows.push(Window { x0: -50, y0: 10, width: 21, height: 21 });
     windows.push(Window::around(3.0, 3.0, 21).unwrap());
     for method in [Method::Roi, Method::Iwc, Method::Fit] {
+        // No warm-up needed: the detector's stamp and border buffers are sized at construction, so even the
+        // first call allocates nothing when the output has room for one result per window.
         let mut det = Detector::new(detect_config(method, None)).unwrap();
-        let mut out: Vec<WindowResult> = Vec::new();
+        let mut out: Vec<WindowResult> = Vec::with_capacity(windows.len());
         let f0 = Frame::contiguous(&frames[0], W, W).unwrap();
-        det.measure_windows(&f0, &windows, &mut out);
+        let ((), first) = allocations_during(|| det.measure_windows(&f0, &windows, &mut out));
+        assert_eq!(first, 0, "{}: first call, {first} allocations", method.name());
         for img in &frames[1..] {
             let f = Frame::contiguous(img, W, W).unwrap();
             let ((), n) = allocations_during(|| det.measure_windows(&f, &windows, &mut out));

@@ -22,7 +22,9 @@
 //! for invalid configuration ([`DetectConfig::validate`]) and malformed frames ([`image::Frame::new`]).
 //!
 //! Hot path: after the first frame of a given size, [`Detector::detect_into`] allocates nothing (all buffers
-//! are kept in the detector and in the reused [`Detections`]).
+//! are kept in the detector and in the reused [`Detections`]; measured by `crates/startrack-alloccheck`). A
+//! frame with more than [`label::RESERVED_RUNS`] threshold runs, and more than any frame before, grows the
+//! labeller's buffers once.
 //!
 //! Caveats: the noise is one number per frame; the sharpness test assumes the PSF is no sharper than
 //! `sharp_sigma_min_px`; two stars closer than `min_separation_px` are reported as one.
@@ -362,7 +364,8 @@ impl Detector {
             cands: Vec::new(),
             kept: Vec::new(),
             stamp: vec![0.0; centroid::MAX_STAMP_PX * centroid::MAX_STAMP_PX],
-            window_border: Vec::new(),
+            // The border of the largest `Window::around` (1024 px) or ROI: windows never grow it.
+            window_border: Vec::with_capacity(4 * 1024),
         })
     }
 

@@ -44,7 +44,8 @@
 //!
 //! Every [`TrackOutput`] is labelled ([`TrackState`]); only `Acquired` and `Tracking` carry a valid attitude.
 //!
-//! Hot path: every buffer lives in the tracker; after the first frames nothing is allocated per frame.
+//! Hot path: every buffer lives in the tracker; from the second tracking frame on nothing is allocated per
+//! frame (measured by `crates/startrack-alloccheck`), unless the field holds more catalog stars than ever before.
 //!
 //! # Caveats
 //!
