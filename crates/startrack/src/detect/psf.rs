@@ -23,21 +23,41 @@ pub fn normal_pdf(z: f64) -> f64 {
     (-0.5 * z * z).exp() / (2.0 * PI).sqrt()
 }
 
+/// Both tails of the standard normal at `z`, `(Phi(z), 1 - Phi(z))`, from one `erfc` evaluated on the side
+/// where the tail is small (so that tail keeps its relative precision; the other is `1 -` it).
+#[inline]
+fn tails(z: f64) -> (f64, f64) {
+    if z > 0.0 {
+        let q = 0.5 * libm::erfc(z * FRAC_1_SQRT_2);
+        (1.0 - q, q)
+    } else {
+        let p = 0.5 * libm::erfc(-z * FRAC_1_SQRT_2);
+        (p, 1.0 - p)
+    }
+}
+
+/// Fraction between the standardised edges `a0 < a1` from their [`tails`] `t0`, `t1`.
+#[inline]
+fn fraction_from_tails(a0: f64, t0: (f64, f64), t1: (f64, f64)) -> f64 {
+    if a0 > 0.0 {
+        // Both in the upper tail: difference of upper-tail probabilities keeps precision.
+        t0.1 - t1.1
+    } else {
+        t1.0 - t0.0
+    }
+}
+
 /// Fraction of a unit 1-D Gaussian (centre `mu`, width `sigma`) falling in `[e0, e1]`.
 #[inline]
 pub fn pixel_fraction(e0: f64, e1: f64, mu: f64, sigma: f64) -> f64 {
     let (a0, a1) = ((e0 - mu) / sigma, (e1 - mu) / sigma);
-    if a0 > 0.0 {
-        // Both in the upper tail: difference of upper-tail probabilities keeps precision.
-        0.5 * (libm::erfc(a0 * FRAC_1_SQRT_2) - libm::erfc(a1 * FRAC_1_SQRT_2))
-    } else {
-        normal_cdf(a1) - normal_cdf(a0)
-    }
+    fraction_from_tails(a0, tails(a0), tails(a1))
 }
 
 /// Pixel fractions of one axis for the `n` unit pixels starting at edge `e0` (pixel `k` spans
 /// `[e0 + k, e0 + k + 1]`), with derivatives with respect to the centre `mu` and the width `sigma`.
 /// Writes `n` values into each of `f`, `df_dmu`, `df_dsigma` (which must hold at least `n`).
+/// Each of the `n + 1` pixel edges costs one `erfc` and one `exp`, shared by the two pixels it bounds.
 pub fn axis_fractions(
     e0: f64,
     n: usize,
@@ -48,14 +68,17 @@ pub fn axis_fractions(
     df_dsigma: &mut [f64],
 ) {
     let mut a_prev = (e0 - mu) / sigma;
+    let mut t_prev = tails(a_prev);
     let mut pdf_prev = normal_pdf(a_prev);
-    for k in 0..n {
+    for (k, ((fk, dk), sk)) in f.iter_mut().zip(df_dmu.iter_mut()).zip(df_dsigma.iter_mut()).take(n).enumerate() {
         let a = (e0 + (k + 1) as f64 - mu) / sigma;
+        let t = tails(a);
         let pdf = normal_pdf(a);
-        f[k] = pixel_fraction(e0 + k as f64, e0 + (k + 1) as f64, mu, sigma);
-        df_dmu[k] = (pdf_prev - pdf) / sigma;
-        df_dsigma[k] = (a_prev * pdf_prev - a * pdf) / sigma;
+        *fk = fraction_from_tails(a_prev, t_prev, t);
+        *dk = (pdf_prev - pdf) / sigma;
+        *sk = (a_prev * pdf_prev - a * pdf) / sigma;
         a_prev = a;
+        t_prev = t;
         pdf_prev = pdf;
     }
 }

@@ -36,6 +36,7 @@ pub struct FitOptions {
 const MAX_ITER: usize = 40;
 const TOL_PX: f64 = 1e-6;
 
+/// The per-axis pixel fractions and their derivatives at one parameter vector.
 struct Axes {
     x: [f64; MAX_STAMP_PX],
     dx: [f64; MAX_STAMP_PX],
@@ -56,44 +57,54 @@ impl Axes {
     }
 }
 
-/// Normal equations `A = J^T W J`, `g = J^T W r` and the weighted chi-square at `p` (weights from `p`, also
-/// written to `wbuf` for [`chi2_at`]).
+/// Normal equations `A = J^T W J`, `g = J^T W r` and the weighted chi-square at `p`, with `ax` filled at `p`
+/// (the weights `1 / var` from the model at `p`).
 fn normal_equations(
     st: &Stamp<'_>,
     noise: &NoiseModel,
-    ax: &mut Axes,
+    ax: &Axes,
     p: &Vector5<f64>,
     free: &[bool; 5],
-    wbuf: &mut [f64],
 ) -> (Matrix5<f64>, Vector5<f64>, f64) {
-    ax.fill(st, p);
-    let (f, b) = (p[2], p[3]);
-    let mut a = Matrix5::<f64>::zeros();
-    let mut g = Vector5::<f64>::zeros();
+    let f = p[2];
+    // Upper triangle of A, row by row, and g: plain accumulators the compiler keeps in registers.
+    let mut acc = [0.0f64; 15];
+    let mut gv = [0.0f64; 5];
     let mut chi2 = 0.0;
     for j in 0..st.h {
-        for i in 0..st.w {
-            let v = st.v(i, j);
+        let (yj, dyj, syj) = (ax.y[j], ax.dy[j], ax.sy[j]);
+        let row = &st.values[j * st.w..(j + 1) * st.w];
+        for (i, &v) in row.iter().enumerate() {
             if !v.is_finite() {
                 continue;
             }
-            let xy = ax.x[i] * ax.y[j];
-            let m = f * xy + b;
-            let wgt = 1.0 / noise.variance(m - b);
-            wbuf[j * st.w + i] = wgt;
-            let r = v - m;
-            let jac = Vector5::new(
-                f * ax.dx[i] * ax.y[j],
-                f * ax.x[i] * ax.dy[j],
-                xy,
-                1.0,
-                f * (ax.sx[i] * ax.y[j] + ax.x[i] * ax.sy[j]),
-            );
+            let xy = ax.x[i] * yj;
+            let s = f * xy;
+            let wgt = 1.0 / noise.variance(s);
+            let r = v - (s + p[3]);
+            let jac = [f * ax.dx[i] * yj, f * ax.x[i] * dyj, xy, 1.0, f * (ax.sx[i] * yj + ax.x[i] * syj)];
+            let wj = jac.map(|c| c * wgt);
+            let mut k = 0;
+            for a in 0..5 {
+                for b in a..5 {
+                    acc[k] += wj[a] * jac[b];
+                    k += 1;
+                }
+                gv[a] += wj[a] * r;
+            }
             chi2 += wgt * r * r;
-            g += jac * (wgt * r);
-            a.syger(wgt, &jac, &jac, 1.0);
         }
     }
+    let mut a = Matrix5::<f64>::zeros();
+    let mut k = 0;
+    for r in 0..5 {
+        for c in r..5 {
+            a[(r, c)] = acc[k];
+            a[(c, r)] = acc[k];
+            k += 1;
+        }
+    }
+    let mut g = Vector5::from(gv);
     for k in 0..5 {
         if !free[k] {
             for l in 0..5 {
@@ -107,18 +118,18 @@ fn normal_equations(
     (a, g, chi2)
 }
 
-/// Weighted chi-square at `q` with the weights `wbuf` (those of the current model).
-fn chi2_at(st: &Stamp<'_>, ax: &mut Axes, q: &Vector5<f64>, wbuf: &[f64]) -> f64 {
-    ax.fill(st, q);
+/// Chi-square at `q` (`aq` filled at `q`) with the weights of the model at `p` (`ap` filled at `p`).
+fn chi2_at(st: &Stamp<'_>, noise: &NoiseModel, ap: &Axes, p: &Vector5<f64>, aq: &Axes, q: &Vector5<f64>) -> f64 {
     let mut chi2 = 0.0;
     for j in 0..st.h {
-        for i in 0..st.w {
-            let v = st.v(i, j);
+        let row = &st.values[j * st.w..(j + 1) * st.w];
+        for (i, &v) in row.iter().enumerate() {
             if !v.is_finite() {
                 continue;
             }
-            let r = v - (q[2] * ax.x[i] * ax.y[j] + q[3]);
-            chi2 += r * r * wbuf[j * st.w + i];
+            let wgt = 1.0 / noise.variance(p[2] * ap.x[i] * ap.y[j]);
+            let r = v - (q[2] * aq.x[i] * aq.y[j] + q[3]);
+            chi2 += r * r * wgt;
         }
     }
     chi2
@@ -156,12 +167,14 @@ pub fn fit(
             && q[1] < yhi
     };
     let mut p = Vector5::new(x0, y0, flux0_dn.max(1e-9), noise.background_dn, s_start);
-    let mut ax = Axes::new();
-    let mut wbuf = [0.0f64; MAX_STAMP_PX * MAX_STAMP_PX];
+    // `ap` holds the axes at `p`, `aq` at the trial `q`; an accepted trial swaps them, so each parameter vector
+    // is evaluated once.
+    let (mut ap, mut aq) = (Axes::new(), Axes::new());
+    ap.fill(stamp, &p);
     let mut lambda = 1e-3;
     let mut converged = false;
     for _ in 0..MAX_ITER {
-        let (a, g, chi2) = normal_equations(stamp, noise, &mut ax, &p, &free, &mut wbuf);
+        let (a, g, chi2) = normal_equations(stamp, noise, &ap, &p, &free);
         let mut accepted = false;
         for _ in 0..12 {
             let mut m = a;
@@ -175,9 +188,11 @@ pub fn fit(
             let delta = ch.solve(&g);
             let q = p + delta;
             if valid(&q) {
-                let c2 = chi2_at(stamp, &mut ax, &q, &wbuf);
+                aq.fill(stamp, &q);
+                let c2 = chi2_at(stamp, noise, &ap, &p, &aq, &q);
                 if c2 <= chi2 {
                     p = q;
+                    std::mem::swap(&mut ap, &mut aq);
                     lambda = (lambda * 0.1).max(1e-9);
                     accepted = true;
                     if delta[0].abs() < TOL_PX
@@ -204,7 +219,7 @@ pub fn fit(
     if !converged || !valid(&p) {
         return None;
     }
-    let (a, _, _) = normal_equations(stamp, noise, &mut ax, &p, &free, &mut wbuf);
+    let (a, _, _) = normal_equations(stamp, noise, &ap, &p, &free);
     let cov = a.cholesky()?.inverse();
     let nbad = stamp.values[..stamp.w * stamp.h].iter().filter(|v| !v.is_finite()).count();
     let (vx, vy) = (cov[(0, 0)], cov[(1, 1)]);
