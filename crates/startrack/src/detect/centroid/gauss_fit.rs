@@ -35,6 +35,9 @@ pub struct FitOptions {
 
 const MAX_ITER: usize = 40;
 const TOL_PX: f64 = 1e-6;
+/// Convergence on the squared Newton decrement `g^T A^-1 g`: the remaining step is below 1e-3 of the
+/// parameters' 1-sigma uncertainties (it changes the RMS error by a relative 5e-7).
+const DECREMENT_TOL: f64 = 1e-6;
 
 /// The per-axis pixel fractions and their derivatives at one parameter vector.
 struct Axes {
@@ -173,8 +176,20 @@ pub fn fit(
     ap.fill(stamp, &p);
     let mut lambda = 1e-3;
     let mut converged = false;
+    // The normal matrix at the final `p` when the loop already has it (the Newton-decrement exit).
+    let mut a_final = None;
     for _ in 0..MAX_ITER {
         let (a, g, chi2) = normal_equations(stamp, noise, &ap, &p, &free);
+        // Newton decrement: the undamped step's length in units of the parameters' own 1-sigma (`A` is the
+        // Fisher matrix), squared. Below the tolerance `p` is the solution to a negligible fraction of its
+        // uncertainty, so no further step is tried.
+        if let Some(ch) = a.cholesky()
+            && g.dot(&ch.solve(&g)) < DECREMENT_TOL
+        {
+            converged = true;
+            a_final = Some(a);
+            break;
+        }
         let mut accepted = false;
         for _ in 0..12 {
             let mut m = a;
@@ -219,7 +234,7 @@ pub fn fit(
     if !converged || !valid(&p) {
         return None;
     }
-    let (a, _, _) = normal_equations(stamp, noise, &ap, &p, &free);
+    let a = a_final.unwrap_or_else(|| normal_equations(stamp, noise, &ap, &p, &free).0);
     let cov = a.cholesky()?.inverse();
     let nbad = stamp.values[..stamp.w * stamp.h].iter().filter(|v| !v.is_finite()).count();
     let (vx, vy) = (cov[(0, 0)], cov[(1, 1)]);
