@@ -60,6 +60,16 @@ impl Axes {
     }
 }
 
+/// Weights `1 / var` of stamp row `j` (`w` pixels) for the model of flux `f` with axes `ax`, into `out`.
+/// A separate pass so the divisions pipeline instead of stalling the accumulation.
+#[inline]
+fn row_weights(noise: &NoiseModel, f: f64, ax: &Axes, j: usize, w: usize, out: &mut [f64; MAX_STAMP_PX]) {
+    let fy = f * ax.y[j];
+    for (o, &x) in out.iter_mut().zip(&ax.x).take(w) {
+        *o = 1.0 / noise.variance(fy * x);
+    }
+}
+
 /// Normal equations `A = J^T W J`, `g = J^T W r` and the weighted chi-square at `p`, with `ax` filled at `p`
 /// (the weights `1 / var` from the model at `p`).
 fn normal_equations(
@@ -74,17 +84,17 @@ fn normal_equations(
     let mut acc = [0.0f64; 15];
     let mut gv = [0.0f64; 5];
     let mut chi2 = 0.0;
+    let mut wrow = [0.0f64; MAX_STAMP_PX];
     for j in 0..st.h {
         let (yj, dyj, syj) = (ax.y[j], ax.dy[j], ax.sy[j]);
+        row_weights(noise, f, ax, j, st.w, &mut wrow);
         let row = &st.values[j * st.w..(j + 1) * st.w];
-        for (i, &v) in row.iter().enumerate() {
+        for (i, (&v, &wgt)) in row.iter().zip(&wrow).enumerate() {
             if !v.is_finite() {
                 continue;
             }
             let xy = ax.x[i] * yj;
-            let s = f * xy;
-            let wgt = 1.0 / noise.variance(s);
-            let r = v - (s + p[3]);
+            let r = v - (f * xy + p[3]);
             let jac = [f * ax.dx[i] * yj, f * ax.x[i] * dyj, xy, 1.0, f * (ax.sx[i] * yj + ax.x[i] * syj)];
             let wj = jac.map(|c| c * wgt);
             let mut k = 0;
@@ -124,13 +134,14 @@ fn normal_equations(
 /// Chi-square at `q` (`aq` filled at `q`) with the weights of the model at `p` (`ap` filled at `p`).
 fn chi2_at(st: &Stamp<'_>, noise: &NoiseModel, ap: &Axes, p: &Vector5<f64>, aq: &Axes, q: &Vector5<f64>) -> f64 {
     let mut chi2 = 0.0;
+    let mut wrow = [0.0f64; MAX_STAMP_PX];
     for j in 0..st.h {
+        row_weights(noise, p[2], ap, j, st.w, &mut wrow);
         let row = &st.values[j * st.w..(j + 1) * st.w];
-        for (i, &v) in row.iter().enumerate() {
+        for (i, (&v, &wgt)) in row.iter().zip(&wrow).enumerate() {
             if !v.is_finite() {
                 continue;
             }
-            let wgt = 1.0 / noise.variance(p[2] * ap.x[i] * ap.y[j]);
             let r = v - (q[2] * aq.x[i] * aq.y[j] + q[3]);
             chi2 += r * r * wgt;
         }
