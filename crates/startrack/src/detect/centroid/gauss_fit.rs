@@ -187,18 +187,22 @@ pub fn fit(
     ap.fill(stamp, &p);
     let mut lambda = 1e-3;
     let mut converged = false;
-    // The normal matrix at the final `p` when the loop already has it (the Newton-decrement exit).
+    // The factorised normal matrix at the final `p` when the loop already has it (the Newton-decrement exit).
     let mut a_final = None;
     for _ in 0..MAX_ITER {
         let (a, g, chi2) = normal_equations(stamp, noise, &ap, &p, &free);
         // Newton decrement: the undamped step's length in units of the parameters' own 1-sigma (`A` is the
         // Fisher matrix), squared. Below the tolerance `p` is the solution to a negligible fraction of its
         // uncertainty, so no further step is tried.
-        if let Some(ch) = a.cholesky()
+        // `sum g_k^2 / A_kk` is at most 5 times the decrement (the Jacobi-scaled `A` has unit diagonal, so its
+        // largest eigenvalue is at most its trace, 5): when it is large the factorisation is skipped.
+        let jacobi: f64 = (0..5).map(|k| g[k] * g[k] / a[(k, k)]).sum();
+        if jacobi <= 5.0 * DECREMENT_TOL
+            && let Some(ch) = a.cholesky()
             && g.dot(&ch.solve(&g)) < DECREMENT_TOL
         {
             converged = true;
-            a_final = Some(a);
+            a_final = Some(ch);
             break;
         }
         let mut accepted = false;
@@ -245,10 +249,13 @@ pub fn fit(
     if !converged || !valid(&p) {
         return None;
     }
-    let a = a_final.unwrap_or_else(|| normal_equations(stamp, noise, &ap, &p, &free).0);
-    let cov = a.cholesky()?.inverse();
+    let ch = match a_final {
+        Some(ch) => ch,
+        None => normal_equations(stamp, noise, &ap, &p, &free).0.cholesky()?,
+    };
+    // Only the position variances are needed: two solves instead of the full inverse.
+    let (vx, vy) = (ch.solve(&Vector5::x())[0], ch.solve(&Vector5::y())[1]);
     let nbad = stamp.values[..stamp.w * stamp.h].iter().filter(|v| !v.is_finite()).count();
-    let (vx, vy) = (cov[(0, 0)], cov[(1, 1)]);
     if !(vx > 0.0 && vy > 0.0) {
         return None;
     }
