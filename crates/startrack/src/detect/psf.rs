@@ -3,9 +3,10 @@
 //! Algorithm: a Gaussian PSF of standard deviation `sigma` (pixels) centred at `mu` puts the fraction
 //! `Phi((e1 - mu)/sigma) - Phi((e0 - mu)/sigma)` of its light in the pixel spanning `[e0, e1]` along one axis
 //! (`Phi` the standard normal CDF, evaluated with `erfc` so the tails keep their relative precision). The 2-D
-//! fraction is the product of the two axes, which makes a stamp model cost `2 n` CDF evaluations instead of
-//! `n^2`. Derivatives with respect to `mu` and `sigma` come in closed form. This is the one implementation of
-//! the formula: the Gaussian fit, the Cramer-Rao bound and the S-curve calibration all use it.
+//! fraction is the product of the two axes, and adjacent pixels share an edge, so a `n x n` stamp model costs
+//! `2 (n + 1)` CDF evaluations instead of `2 n^2`. Derivatives with respect to `mu` and `sigma` come in closed
+//! form. This is the one implementation of the formula: the Gaussian fit, the Cramer-Rao bound and the S-curve
+//! calibration all use it.
 //!
 //! Caveats: the PSF is circular and exactly Gaussian; a real lens PSF has wider wings.
 

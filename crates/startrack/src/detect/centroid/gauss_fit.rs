@@ -7,9 +7,15 @@
 //! (iteratively reweighted least squares). For Poisson plus Gaussian read noise this solves the score
 //! equations of the usual shifted-Poisson likelihood, so the estimate is the maximum-likelihood one and
 //! reaches the Cramer-Rao bound ([`super::crlb`]) once the signal is well above the noise. Steps are damped
-//! (`A + lambda diag(A)`, lambda adapted x10 / /10 on the weighted chi-square) and stop when the position
-//! moves less than 1e-6 px, the width by less than 1e-6 px and the flux by less than 1e-7 of itself (at most
-//! 40 iterations); it starts from the IWC result.
+//! (`A + lambda diag(A)`, lambda adapted x10 / /10 on the weighted chi-square). The fit stops when the
+//! undamped Gauss-Newton step at the current point is below 1e-3 of the parameters' 1-sigma uncertainties
+//! (squared Newton decrement `g^T A^-1 g < 1e-6`) and below 1e-4 px in position and width, or when an
+//! accepted step moves the position and width by less than 1e-6 px and the flux by less than 1e-7 of itself
+//! (at most 40 iterations); it starts from the IWC result.
+//!
+//! Cost: each edge of the stamp costs one `erfc` and one `exp` per parameter vector tried (shared by the two
+//! pixels it bounds, [`axis_fractions`]); an accepted trial's fractions are reused for the next normal
+//! equations, and the decrement exit reuses its factorisation for the uncertainty. No heap allocation.
 //!
 //! Uncertainty: the inverse of the Fisher matrix `J^T W J` at the solution (absolute, not rescaled by the
 //! chi-square).
@@ -38,6 +44,8 @@ const TOL_PX: f64 = 1e-6;
 /// Convergence on the squared Newton decrement `g^T A^-1 g`: the remaining step is below 1e-3 of the
 /// parameters' 1-sigma uncertainties (it changes the RMS error by a relative 5e-7).
 const DECREMENT_TOL: f64 = 1e-6;
+/// With the decrement, the undamped step in position and width must be below this, pixels.
+const DECREMENT_STEP_PX: f64 = 1e-4;
 
 /// The per-axis pixel fractions and their derivatives at one parameter vector.
 struct Axes {
@@ -193,13 +201,18 @@ pub fn fit(
         let (a, g, chi2) = normal_equations(stamp, noise, &ap, &p, &free);
         // Newton decrement: the undamped step's length in units of the parameters' own 1-sigma (`A` is the
         // Fisher matrix), squared. Below the tolerance `p` is the solution to a negligible fraction of its
-        // uncertainty, so no further step is tried.
+        // uncertainty, so no further step is tried. The step must also be below 1e-4 px in position and
+        // width: along a nearly flat direction (a width collapsing towards 0.1 px on an undersampled, noisy
+        // star) the decrement alone is small while the parameters still creep, and those fits must keep
+        // iterating (and usually fail into the fallback) as before.
         // `sum g_k^2 / A_kk` is at most 5 times the decrement (the Jacobi-scaled `A` has unit diagonal, so its
         // largest eigenvalue is at most its trace, 5): when it is large the factorisation is skipped.
         let jacobi: f64 = (0..5).map(|k| g[k] * g[k] / a[(k, k)]).sum();
         if jacobi <= 5.0 * DECREMENT_TOL
             && let Some(ch) = a.cholesky()
-            && g.dot(&ch.solve(&g)) < DECREMENT_TOL
+            && let d = ch.solve(&g)
+            && g.dot(&d) < DECREMENT_TOL
+            && d[0].abs().max(d[1].abs()).max(d[4].abs()) < DECREMENT_STEP_PX
         {
             converged = true;
             a_final = Some(ch);
