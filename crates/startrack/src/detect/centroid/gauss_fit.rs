@@ -7,9 +7,15 @@
 //! (iteratively reweighted least squares). For Poisson plus Gaussian read noise this solves the score
 //! equations of the usual shifted-Poisson likelihood, so the estimate is the maximum-likelihood one and
 //! reaches the Cramer-Rao bound ([`super::crlb`]) once the signal is well above the noise. Steps are damped
-//! (`A + lambda diag(A)`, lambda adapted x10 / /10 on the weighted chi-square) and stop when the position
-//! moves less than 1e-6 px, the width by less than 1e-6 px and the flux by less than 1e-7 of itself (at most
-//! 40 iterations); it starts from the IWC result.
+//! (`A + lambda diag(A)`, lambda adapted x10 / /10 on the weighted chi-square). The fit stops when the
+//! undamped Gauss-Newton step at the current point is below 1e-3 of the parameters' 1-sigma uncertainties
+//! (squared Newton decrement `g^T A^-1 g < 1e-6`) and below 1e-4 px in position and width, or when an
+//! accepted step moves the position and width by less than 1e-6 px and the flux by less than 1e-7 of itself
+//! (at most 40 iterations); it starts from the IWC result.
+//!
+//! Cost: each edge of the stamp costs one `erfc` and one `exp` per parameter vector tried (shared by the two
+//! pixels it bounds, [`axis_fractions`]); an accepted trial's fractions are reused for the next normal
+//! equations, and the decrement exit reuses its factorisation for the uncertainty. No heap allocation.
 //!
 //! Uncertainty: the inverse of the Fisher matrix `J^T W J` at the solution (absolute, not rescaled by the
 //! chi-square).
@@ -35,7 +41,13 @@ pub struct FitOptions {
 
 const MAX_ITER: usize = 40;
 const TOL_PX: f64 = 1e-6;
+/// Convergence on the squared Newton decrement `g^T A^-1 g`: the remaining step is below 1e-3 of the
+/// parameters' 1-sigma uncertainties (it changes the RMS error by a relative 5e-7).
+const DECREMENT_TOL: f64 = 1e-6;
+/// With the decrement, the undamped step in position and width must be below this, pixels.
+const DECREMENT_STEP_PX: f64 = 1e-4;
 
+/// The per-axis pixel fractions and their derivatives at one parameter vector.
 struct Axes {
     x: [f64; MAX_STAMP_PX],
     dx: [f64; MAX_STAMP_PX],
@@ -56,44 +68,64 @@ impl Axes {
     }
 }
 
-/// Normal equations `A = J^T W J`, `g = J^T W r` and the weighted chi-square at `p` (weights from `p`, also
-/// written to `wbuf` for [`chi2_at`]).
+/// Weights `1 / var` of stamp row `j` (`w` pixels) for the model of flux `f` with axes `ax`, into `out`.
+/// A separate pass so the divisions pipeline instead of stalling the accumulation.
+#[inline]
+fn row_weights(noise: &NoiseModel, f: f64, ax: &Axes, j: usize, w: usize, out: &mut [f64; MAX_STAMP_PX]) {
+    let fy = f * ax.y[j];
+    for (o, &x) in out.iter_mut().zip(&ax.x).take(w) {
+        *o = 1.0 / noise.variance(fy * x);
+    }
+}
+
+/// Normal equations `A = J^T W J`, `g = J^T W r` and the weighted chi-square at `p`, with `ax` filled at `p`
+/// (the weights `1 / var` from the model at `p`).
 fn normal_equations(
     st: &Stamp<'_>,
     noise: &NoiseModel,
-    ax: &mut Axes,
+    ax: &Axes,
     p: &Vector5<f64>,
     free: &[bool; 5],
-    wbuf: &mut [f64],
 ) -> (Matrix5<f64>, Vector5<f64>, f64) {
-    ax.fill(st, p);
-    let (f, b) = (p[2], p[3]);
-    let mut a = Matrix5::<f64>::zeros();
-    let mut g = Vector5::<f64>::zeros();
+    let f = p[2];
+    // Upper triangle of A, row by row, and g: plain accumulators the compiler keeps in registers.
+    let mut acc = [0.0f64; 15];
+    let mut gv = [0.0f64; 5];
     let mut chi2 = 0.0;
+    let mut wrow = [0.0f64; MAX_STAMP_PX];
     for j in 0..st.h {
-        for i in 0..st.w {
-            let v = st.v(i, j);
+        let (yj, dyj, syj) = (ax.y[j], ax.dy[j], ax.sy[j]);
+        row_weights(noise, f, ax, j, st.w, &mut wrow);
+        let row = &st.values[j * st.w..(j + 1) * st.w];
+        for (i, (&v, &wgt)) in row.iter().zip(&wrow).enumerate() {
             if !v.is_finite() {
                 continue;
             }
-            let xy = ax.x[i] * ax.y[j];
-            let m = f * xy + b;
-            let wgt = 1.0 / noise.variance(m - b);
-            wbuf[j * st.w + i] = wgt;
-            let r = v - m;
-            let jac = Vector5::new(
-                f * ax.dx[i] * ax.y[j],
-                f * ax.x[i] * ax.dy[j],
-                xy,
-                1.0,
-                f * (ax.sx[i] * ax.y[j] + ax.x[i] * ax.sy[j]),
-            );
+            let xy = ax.x[i] * yj;
+            let r = v - (f * xy + p[3]);
+            let jac = [f * ax.dx[i] * yj, f * ax.x[i] * dyj, xy, 1.0, f * (ax.sx[i] * yj + ax.x[i] * syj)];
+            let wj = jac.map(|c| c * wgt);
+            let mut k = 0;
+            for a in 0..5 {
+                for b in a..5 {
+                    acc[k] += wj[a] * jac[b];
+                    k += 1;
+                }
+                gv[a] += wj[a] * r;
+            }
             chi2 += wgt * r * r;
-            g += jac * (wgt * r);
-            a.syger(wgt, &jac, &jac, 1.0);
         }
     }
+    let mut a = Matrix5::<f64>::zeros();
+    let mut k = 0;
+    for r in 0..5 {
+        for c in r..5 {
+            a[(r, c)] = acc[k];
+            a[(c, r)] = acc[k];
+            k += 1;
+        }
+    }
+    let mut g = Vector5::from(gv);
     for k in 0..5 {
         if !free[k] {
             for l in 0..5 {
@@ -107,18 +139,19 @@ fn normal_equations(
     (a, g, chi2)
 }
 
-/// Weighted chi-square at `q` with the weights `wbuf` (those of the current model).
-fn chi2_at(st: &Stamp<'_>, ax: &mut Axes, q: &Vector5<f64>, wbuf: &[f64]) -> f64 {
-    ax.fill(st, q);
+/// Chi-square at `q` (`aq` filled at `q`) with the weights of the model at `p` (`ap` filled at `p`).
+fn chi2_at(st: &Stamp<'_>, noise: &NoiseModel, ap: &Axes, p: &Vector5<f64>, aq: &Axes, q: &Vector5<f64>) -> f64 {
     let mut chi2 = 0.0;
+    let mut wrow = [0.0f64; MAX_STAMP_PX];
     for j in 0..st.h {
-        for i in 0..st.w {
-            let v = st.v(i, j);
+        row_weights(noise, p[2], ap, j, st.w, &mut wrow);
+        let row = &st.values[j * st.w..(j + 1) * st.w];
+        for (i, (&v, &wgt)) in row.iter().zip(&wrow).enumerate() {
             if !v.is_finite() {
                 continue;
             }
-            let r = v - (q[2] * ax.x[i] * ax.y[j] + q[3]);
-            chi2 += r * r * wbuf[j * st.w + i];
+            let r = v - (q[2] * aq.x[i] * aq.y[j] + q[3]);
+            chi2 += r * r * wgt;
         }
     }
     chi2
@@ -156,12 +189,35 @@ pub fn fit(
             && q[1] < yhi
     };
     let mut p = Vector5::new(x0, y0, flux0_dn.max(1e-9), noise.background_dn, s_start);
-    let mut ax = Axes::new();
-    let mut wbuf = [0.0f64; MAX_STAMP_PX * MAX_STAMP_PX];
+    // `ap` holds the axes at `p`, `aq` at the trial `q`; an accepted trial swaps them, so each parameter vector
+    // is evaluated once.
+    let (mut ap, mut aq) = (Axes::new(), Axes::new());
+    ap.fill(stamp, &p);
     let mut lambda = 1e-3;
     let mut converged = false;
+    // The factorised normal matrix at the final `p` when the loop already has it (the Newton-decrement exit).
+    let mut a_final = None;
     for _ in 0..MAX_ITER {
-        let (a, g, chi2) = normal_equations(stamp, noise, &mut ax, &p, &free, &mut wbuf);
+        let (a, g, chi2) = normal_equations(stamp, noise, &ap, &p, &free);
+        // Newton decrement: the undamped step's length in units of the parameters' own 1-sigma (`A` is the
+        // Fisher matrix), squared. Below the tolerance `p` is the solution to a negligible fraction of its
+        // uncertainty, so no further step is tried. The step must also be below 1e-4 px in position and
+        // width: along a nearly flat direction (a width collapsing towards 0.1 px on an undersampled, noisy
+        // star) the decrement alone is small while the parameters still creep, and those fits must keep
+        // iterating (and usually fail into the fallback) as before.
+        // `sum g_k^2 / A_kk` is at most 5 times the decrement (the Jacobi-scaled `A` has unit diagonal, so its
+        // largest eigenvalue is at most its trace, 5): when it is large the factorisation is skipped.
+        let jacobi: f64 = (0..5).map(|k| g[k] * g[k] / a[(k, k)]).sum();
+        if jacobi <= 5.0 * DECREMENT_TOL
+            && let Some(ch) = a.cholesky()
+            && let d = ch.solve(&g)
+            && g.dot(&d) < DECREMENT_TOL
+            && d[0].abs().max(d[1].abs()).max(d[4].abs()) < DECREMENT_STEP_PX
+        {
+            converged = true;
+            a_final = Some(ch);
+            break;
+        }
         let mut accepted = false;
         for _ in 0..12 {
             let mut m = a;
@@ -175,9 +231,11 @@ pub fn fit(
             let delta = ch.solve(&g);
             let q = p + delta;
             if valid(&q) {
-                let c2 = chi2_at(stamp, &mut ax, &q, &wbuf);
+                aq.fill(stamp, &q);
+                let c2 = chi2_at(stamp, noise, &ap, &p, &aq, &q);
                 if c2 <= chi2 {
                     p = q;
+                    std::mem::swap(&mut ap, &mut aq);
                     lambda = (lambda * 0.1).max(1e-9);
                     accepted = true;
                     if delta[0].abs() < TOL_PX
@@ -204,10 +262,13 @@ pub fn fit(
     if !converged || !valid(&p) {
         return None;
     }
-    let (a, _, _) = normal_equations(stamp, noise, &mut ax, &p, &free, &mut wbuf);
-    let cov = a.cholesky()?.inverse();
+    let ch = match a_final {
+        Some(ch) => ch,
+        None => normal_equations(stamp, noise, &ap, &p, &free).0.cholesky()?,
+    };
+    // Only the position variances are needed: two solves instead of the full inverse.
+    let (vx, vy) = (ch.solve(&Vector5::x())[0], ch.solve(&Vector5::y())[1]);
     let nbad = stamp.values[..stamp.w * stamp.h].iter().filter(|v| !v.is_finite()).count();
-    let (vx, vy) = (cov[(0, 0)], cov[(1, 1)]);
     if !(vx > 0.0 && vy > 0.0) {
         return None;
     }
