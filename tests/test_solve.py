@@ -501,3 +501,27 @@ def test_cli_unusable_frame_is_one_line_and_status_1(tmp_path: Path, capsys: pyt
     assert cli_main(["solve", str(black), "--json"]) == 1
     d = json.loads(capsys.readouterr().out)[0]
     assert d["status"] == "unusable_frame" and d["frame_status"] == "blank"
+
+
+def test_real_frames_with_a_camera_calibrated_on_one_of_them() -> None:
+    """The ESA frames come from one camera: the focal length estimated on the first frame (FOV mode) makes a
+    camera model that solves the other seven in camera mode (focal length not estimated), each within 30 arcsec
+    of the reference boresight, and the camera's FOV is within 0.1 % of every frame's reference FOV."""
+    rows = [r for r in _reference() if r["file"].startswith("esa-tetra3/")]
+    if len(rows) < 2:
+        pytest.skip("no sky-images")
+    from startrack.solve import solve_image
+
+    first = solve_image(SKY / rows[0]["file"], timeout_s=10.0)
+    assert first.result.solved and first.result.focal_length_px is not None
+    cam = _core.Camera(first.width_px, first.height_px, first.result.focal_length_px)
+    for row in rows[1:]:
+        res = solve_image(SKY / row["file"], camera=cam, timeout_s=10.0).result
+        assert res.solved and res.quaternion_xyzw is not None, row["file"]
+        assert res.focal_length_estimated is False and res.fov_x_sigma_deg is None
+        ra, dec = math.radians(float(row["ra_deg"])), math.radians(float(row["dec_deg"]))
+        v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
+        v = Rotation.from_quat(res.quaternion_xyzw).inv().apply([0.0, 0.0, 1.0])
+        err = math.atan2(np.linalg.norm(np.cross(v, v_ref)), float(np.dot(v, v_ref)))
+        assert err < 30 * ARCSEC, f"{row['file']}: {err / ARCSEC:.1f} arcsec"
+        assert abs(cam.fov_x_deg / float(row["fov_width_deg"]) - 1) < 1e-3
