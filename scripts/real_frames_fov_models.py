@@ -39,14 +39,10 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from startrack.catalog import load_catalog
-from startrack.solve import solve_image
+from startrack.solve import sip_terms, solve_image
 
 F64 = npt.NDArray[np.float64]
 MODELS = ("pinhole", "k1", "k1k2", "k1k2_pp", "affine", "sip2", "sip3")
-
-
-def _sip_terms(order: int) -> list[tuple[int, int]]:
-    return [(p, n - p) for n in range(2, order + 1) for p in range(n + 1)]
 
 
 def _radial(name: str, width: int, height: int) -> tuple[int, Callable[[F64], tuple[float, float, float, float]]]:
@@ -99,7 +95,7 @@ def fit_model(name: str, xy_px: F64, v_icrs: F64, q0_xyzw: F64, f0_px: float, wi
         return math.sqrt(float(np.mean(fit.fun**2)) * 2), ray
 
     order = {"affine": 1, "sip2": 2, "sip3": 3}[name]
-    terms = _sip_terms(order)
+    terms = sip_terms(order)
     nt = len(terms)
 
     def to_tangent(p: F64, x: F64, y: F64) -> tuple[F64, F64]:

@@ -269,6 +269,14 @@ def _reference() -> list[dict[str, str]]:
         return list(csv.DictReader(fh, delimiter="\t"))
 
 
+def reference_boresight_error_rad(q_xyzw: np.ndarray, row: dict[str, str]) -> float:
+    """Angle between a solution's boresight (camera +Z in ICRS) and a ``reference.tsv`` row's RA/Dec, radians."""
+    ra, dec = math.radians(float(row["ra_deg"])), math.radians(float(row["dec_deg"]))
+    v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
+    v = Rotation.from_quat(q_xyzw).inv().apply([0.0, 0.0, 1.0])
+    return math.atan2(float(np.linalg.norm(np.cross(v, v_ref))), float(np.dot(v, v_ref)))
+
+
 #: Frames not within the acceptance bounds, with the evidence that the reference FOV there is not reproducible from
 #: the stars (docs/identify.md, "Why three frames miss the reference FOV"): xfail, not skipped, so that a fix shows
 #: up as XPASS.
@@ -299,11 +307,8 @@ def test_real_frames(row: dict[str, str] | None) -> None:
     sol = solve_image(SKY / row["file"], timeout_s=10.0)
     res = sol.result
     assert res.solved, f"{row['file']}: {res.status}"
-    ra, dec = math.radians(float(row["ra_deg"])), math.radians(float(row["dec_deg"]))
-    v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
     assert res.quaternion_xyzw is not None and res.fov_x_deg is not None
-    v = Rotation.from_quat(res.quaternion_xyzw).inv().apply([0.0, 0.0, 1.0])
-    err = math.atan2(np.linalg.norm(np.cross(v, v_ref)), float(np.dot(v, v_ref)))
+    err = reference_boresight_error_rad(res.quaternion_xyzw, row)
     assert err < 30 * ARCSEC, f"{row['file']}: boresight off by {err / ARCSEC:.1f} arcsec"
     assert abs(res.fov_x_deg / float(row["fov_width_deg"]) - 1) < 1e-3
 
@@ -375,10 +380,7 @@ def test_cluttered_real_frame_solves() -> None:
     res = sol.result
     assert sol.attempt == "isolated" and res.solved and res.quaternion_xyzw is not None
     assert res.false_match_probability is not None and res.false_match_probability < 1e-9
-    ra, dec = math.radians(float(row["ra_deg"])), math.radians(float(row["dec_deg"]))
-    v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
-    v = Rotation.from_quat(res.quaternion_xyzw).inv().apply([0.0, 0.0, 1.0])
-    assert math.atan2(np.linalg.norm(np.cross(v, v_ref)), float(np.dot(v, v_ref))) < 30 * ARCSEC
+    assert reference_boresight_error_rad(res.quaternion_xyzw, row) < 30 * ARCSEC
 
 
 def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -519,9 +521,6 @@ def test_real_frames_with_a_camera_calibrated_on_one_of_them() -> None:
         res = solve_image(SKY / row["file"], camera=cam, timeout_s=10.0).result
         assert res.solved and res.quaternion_xyzw is not None, row["file"]
         assert res.focal_length_estimated is False and res.fov_x_sigma_deg is None
-        ra, dec = math.radians(float(row["ra_deg"])), math.radians(float(row["dec_deg"]))
-        v_ref = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
-        v = Rotation.from_quat(res.quaternion_xyzw).inv().apply([0.0, 0.0, 1.0])
-        err = math.atan2(np.linalg.norm(np.cross(v, v_ref)), float(np.dot(v, v_ref)))
+        err = reference_boresight_error_rad(res.quaternion_xyzw, row)
         assert err < 30 * ARCSEC, f"{row['file']}: {err / ARCSEC:.1f} arcsec"
         assert abs(cam.fov_x_deg / float(row["fov_width_deg"]) - 1) < 1e-3

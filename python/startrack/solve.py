@@ -309,7 +309,7 @@ def solve_image(
     out = s.solve_image(
         np.ascontiguousarray(data),
         camera=cam,
-        fov_estimate_deg=None if cam is not None else float(fov_deg),  # type: ignore[arg-type]
+        fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None exactly when a camera is given
         fov_max_error_deg=float(fov_max_error_deg),
         timeout_s=timeout_s,
         max_centroids=int(max_centroids),
@@ -326,8 +326,8 @@ WCS_SIP_MAX_ORDER = 6
 WCS_SIP_TOLERANCE_PX = 0.01
 
 
-def _sip_terms(order: int) -> list[tuple[int, int]]:
-    """SIP monomials ``u^p v^q`` with ``2 <= p + q <= order``."""
+def sip_terms(order: int) -> list[tuple[int, int]]:
+    """The ``(p, q)`` of the SIP monomials ``u^p v^q`` with ``2 <= p + q <= order`` (FITS SIP convention)."""
     return [(p, n - p) for n in range(2, order + 1) for p in range(n + 1)]
 
 
@@ -335,12 +335,11 @@ def _sip_fit(u: npt.NDArray[np.float64], v: npt.NDArray[np.float64], du: npt.NDA
              dv: npt.NDArray[np.float64], order: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
                                                             float]:
     """Least-squares SIP coefficients of ``du, dv`` over ``u, v`` (pixels); returns them and the worst error."""
-    terms = _sip_terms(order)
+    terms = sip_terms(order)
     m = np.column_stack([u**p * v**q for p, q in terms])
-    ca = np.linalg.lstsq(m, du, rcond=None)[0]
-    cb = np.linalg.lstsq(m, dv, rcond=None)[0]
-    err = float(np.max(np.hypot(m @ ca - du, m @ cb - dv)))
-    return ca, cb, err
+    c = np.asarray(np.linalg.lstsq(m, np.column_stack([du, dv]), rcond=None)[0], dtype=np.float64)
+    err = float(np.max(np.hypot(m @ c[:, 0] - du, m @ c[:, 1] - dv)))
+    return c[:, 0], c[:, 1], err
 
 
 def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any = None) -> Header:
@@ -412,7 +411,7 @@ def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any =
     for prefix, order_key, coeffs in (("A", "A_ORDER", ca), ("B", "B_ORDER", cb), ("AP", "AP_ORDER", cap),
                                       ("BP", "BP_ORDER", cbp)):
         hdr[order_key] = order
-        for (pp, qq), c in zip(_sip_terms(order), coeffs, strict=True):
+        for (pp, qq), c in zip(sip_terms(order), coeffs, strict=True):
             hdr[f"{prefix}_{pp}_{qq}"] = float(c)
     hdr["COMMENT"] = "startrack lost-in-space solution; SIP terms represent the camera model's distortion"
     hdr["COMMENT"] = f"SIP fit over the frame: worst error {err:.4f} px forward, {err_inv:.4f} px inverse"
@@ -520,6 +519,7 @@ __all__ = [
     "read_image",
     "result_to_dict",
     "save_overlay",
+    "sip_terms",
     "solve_centroids",
     "solve_image",
     "wcs_header",

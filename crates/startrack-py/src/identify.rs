@@ -191,20 +191,6 @@ fn optics_from_args(
     }
 }
 
-/// The frame size to use: the given one, else the camera's (a camera fixes it).
-trait OrCamera {
-    fn or_camera(self, camera: Option<&PyCamera>) -> (Option<u32>, Option<u32>);
-}
-
-impl OrCamera for (Option<u32>, Option<u32>) {
-    fn or_camera(self, camera: Option<&PyCamera>) -> (Option<u32>, Option<u32>) {
-        match (self, camera) {
-            ((None, None), Some(c)) => (Some(c.inner.width_px()), Some(c.inner.height_px())),
-            (wh, _) => wh,
-        }
-    }
-}
-
 /// Per-centroid sigma: one float for every centroid, or an array of shape (N,).
 #[derive(FromPyObject)]
 enum SigmaArg<'py> {
@@ -277,8 +263,6 @@ impl PySolver {
         saturation_dn: Option<f64>,
         gain_e_per_dn: Option<f64>,
     ) -> PyResult<PyImageSolveResult> {
-        // Checked before the frame is seen (the optics need its size): exactly one of camera / FOV.
-        optics_from_args(camera, fov_estimate_deg, fov_max_error_deg, 1, 1)?;
         let params = self.params_with(timeout_s, max_candidates)?;
         let cfg = ImageSolveConfig {
             detect: DetectConfig { max_stars: max_centroids, saturation_dn, gain_e_per_dn, ..DetectConfig::default() },
@@ -288,31 +272,28 @@ impl PySolver {
         let catalog = &self.catalog.get().inner;
         let index = &self.index.get().inner;
         let scratch = &self.image_scratch;
-        let run = with_image(py, image, move |frame| -> startrack::Result<_> {
-            let (w, h) =
-                (u32::try_from(frame.width()).unwrap_or(u32::MAX), u32::try_from(frame.height()).unwrap_or(u32::MAX));
-            let optics = match (camera, fov_estimate_deg) {
-                (Some(c), None) => Optics::Camera(&c.inner),
-                _ => Optics::Fov {
-                    width_px: w,
-                    height_px: h,
-                    fov_estimate_rad: fov_estimate_deg.unwrap_or(f64::NAN) * DEG,
-                    fov_max_error_rad: fov_max_error_deg * DEG,
-                },
-            };
+        let run = with_image(py, image, move |frame| -> PyResult<_> {
+            let size = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+            let optics = optics_from_args(
+                camera,
+                fov_estimate_deg,
+                fov_max_error_deg,
+                size(frame.width()),
+                size(frame.height()),
+            )?;
             let start = Instant::now();
             let clock = || start.elapsed().as_secs_f64();
             let mut stop = |_: usize| timeout_s.is_some_and(|t| start.elapsed().as_secs_f64() > t);
             let mut guard = scratch.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
             if guard.as_ref().is_none_or(|s| *s.config() != cfg) {
-                *guard = Some(ImageSolver::new(cfg)?);
+                *guard = Some(ImageSolver::new(cfg).py()?);
             }
             let Some(solver) = guard.as_mut() else { unreachable!("set above") };
-            let out = solver.solve(&frame, catalog, index, optics, &params, &mut stop, Some(&clock))?;
+            let out = solver.solve(&frame, catalog, index, optics, &params, &mut stop, Some(&clock)).py()?;
             let (xy, sigma) = solver.centroids();
             Ok((out, xy.to_vec(), sigma.to_vec(), start.elapsed().as_secs_f64()))
         })?;
-        let (out, xy, sigma, total_s) = run.py()?;
+        let (out, xy, sigma, total_s) = run?;
         let unusable_frame = out.outcome.is_none().then(|| out.status.name());
         let result = PySolveResult {
             outcome: out.outcome.unwrap_or(SolveOutcome::TooFewStars { got: 0 }),
@@ -363,8 +344,16 @@ impl PySolver {
             Some(SigmaArg::Scalar(s)) => Some(vec![s; xy.len()]),
             Some(SigmaArg::Array(a)) => Some(a.as_array().to_vec()),
         };
-        let (Some(w), Some(h)) = (width_px, height_px).or_camera(camera) else {
-            return Err(InvalidParameterError::new_err("width_px and height_px are required with fov_estimate_deg"));
+        // A camera fixes the frame size; FOV mode needs it given.
+        let (w, h) = match (camera, width_px, height_px) {
+            (Some(c), _, _) => (c.inner.width_px(), c.inner.height_px()),
+            (None, Some(w), Some(h)) => (w, h),
+            (None, _, _) if fov_estimate_deg.is_some() => {
+                return Err(InvalidParameterError::new_err(
+                    "width_px and height_px are required with fov_estimate_deg",
+                ));
+            }
+            _ => (0, 0), // neither camera nor FOV: optics_from_args says so
         };
         let optics = optics_from_args(camera, fov_estimate_deg, fov_max_error_deg, w, h)?;
         let params = self.params_with(timeout_s, max_candidates)?;

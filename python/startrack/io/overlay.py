@@ -9,7 +9,6 @@ library layout can move or rescale the image).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,10 +52,9 @@ class Marks:
     #: A line of text at the top centre of the image.
     title: str | None = None
 
-    def add_circles(self, xy_px: Iterable[Iterable[float]], radius_px: float | Iterable[float],
-                    rgb: tuple[int, int, int]) -> None:
+    def add_circles(self, xy_px: npt.ArrayLike, radius_px: npt.ArrayLike, rgb: tuple[int, int, int]) -> None:
         """Adds one circle per row of ``xy_px`` (shape (N, 2)); ``radius_px`` a scalar or (N,)."""
-        xy = np.asarray(list(xy_px), dtype=np.float64).reshape(-1, 2)
+        xy = np.asarray(xy_px, dtype=np.float64).reshape(-1, 2)
         r = np.broadcast_to(np.asarray(radius_px, dtype=np.float64), (len(xy),))
         self.circles.extend((float(x), float(y), float(rr), rgb) for (x, y), rr in zip(xy, r, strict=True))
 

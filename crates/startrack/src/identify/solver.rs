@@ -399,8 +399,6 @@ pub struct Solver {
     resid: Vec<f64>,
     /// Record ranges of the buckets one pattern reaches.
     ranges: Vec<(u32, u32)>,
-    /// Sink of the record pre-touch (kept so the loads are not optimised away).
-    touch: u16,
     obs: Vec<Vector3<f64>>,
     refv: Vec<Vector3<f64>>,
     sig: Vec<f64>,
@@ -634,7 +632,7 @@ impl Solver {
                                 touch ^= records[s0 as usize].ratios[0];
                             }
                         }
-                        self.touch = self.touch.wrapping_add(touch);
+                        std::hint::black_box(touch); // the loads are the point: keep them
                         for r in 0..n_ranges {
                             let (s0, s1) = self.ranges[r];
                             for rec in &records[s0 as usize..s1 as usize] {
