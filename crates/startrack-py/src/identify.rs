@@ -203,11 +203,14 @@ impl PySolver {
     /// A solver. `pattern_checking_stars`: patterns are formed from this many brightest centroids;
     /// `pattern_tolerance`: accepted error of each edge ratio; `match_radius_frac`: match radius as a fraction of
     /// the frame's larger side; `false_match_threshold`: a candidate is accepted below this false-match
-    /// probability; `default_sigma_px`: centroid error when none is given, pixels; `mag_limit_v`: faintest
+    /// probability; `brightness_rank_factor`: how far in brightness rank a centroid may be from the catalog star
+    /// it confirms; `outlier_gate_sigma`: matches beyond this many (robustly scaled) sigmas leave the fit;
+    /// `default_sigma_px`: centroid error when none is given, pixels; `mag_limit_v`: faintest
     /// catalog star used in verification. Raises InvalidParameterError for a value out of range.
     #[new]
     #[pyo3(signature = (catalog, index, *, pattern_checking_stars=30, pattern_tolerance=0.005,
-        match_radius_frac=0.01, false_match_threshold=1e-9, verification_stars_factor=1.5, max_centroids=100,
+        match_radius_frac=0.01, false_match_threshold=1e-9, brightness_rank_factor=4.0, outlier_gate_sigma=5.0,
+        max_centroids=100,
         default_sigma_px=0.5, mag_limit_v=f64::INFINITY))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -217,7 +220,8 @@ impl PySolver {
         pattern_tolerance: f64,
         match_radius_frac: f64,
         false_match_threshold: f64,
-        verification_stars_factor: f64,
+        brightness_rank_factor: f64,
+        outlier_gate_sigma: f64,
         max_centroids: usize,
         default_sigma_px: f64,
         mag_limit_v: f64,
@@ -227,7 +231,8 @@ impl PySolver {
             pattern_tolerance,
             match_radius_frac,
             false_match_threshold,
-            verification_stars_factor,
+            brightness_rank_factor,
+            outlier_gate_sigma,
             max_centroids,
             default_sigma_px,
             mag_limit_v,

@@ -18,7 +18,8 @@ use startrack::detect::image::{AnyFrame, Frame};
 use startrack::field::stars_in_field;
 use startrack::identify::{IndexParams, PatternIndex, SolveParams};
 use startrack::track::{
-    Acquirer, LostInSpaceAcquirer, PriorAcquirer, PriorAcquirerConfig, TrackOutput, TrackState, Tracker, TrackerConfig,
+    Acquirer, LostInSpaceAcquirer, PriorAcquirer, PriorAcquirerConfig, TrackFailure, TrackOutput, TrackState, Tracker,
+    TrackerConfig,
 };
 use startrack::units::{ARCSEC, DEG, angle_between};
 
@@ -317,11 +318,42 @@ fn bad_inputs_are_errors() {
     let f = Frame::contiguous(&img, W, W).unwrap();
     assert!(tr.step(&AnyFrame::U16(f), f64::NAN).is_err());
     assert!(tr.step(&AnyFrame::U16(f), 1.0).is_ok());
-    assert!(tr.step(&AnyFrame::U16(f), 1.0).is_err(), "non-increasing time");
     let bad = TrackerConfig { max_window_px: 8, ..Default::default() };
     assert!(
         Tracker::new(bad, cat.clone(), camera(), PriorAcquirer::new(PriorAcquirerConfig::default()).unwrap()).is_err()
     );
+}
+
+/// A repeated frame (a stale buffer sent again with a new time stamp) and a time stamp that is not after the
+/// previous one are outcomes, not valid attitudes, and leave the tracker as it was: the next real frame tracks.
+#[test]
+fn stale_frames_and_bad_time_stamps_are_rejected() {
+    let cat = catalog();
+    let mut tr = tracker(&cat, q0());
+    let frames: Vec<Vec<u16>> =
+        (0..4).map(|k| render(&cat, &camera(), &slew(k), &Extras::default(), k as u64)).collect();
+    let step = |tr: &mut Tracker<PriorAcquirer>, k: usize, t: f64| {
+        tr.step(&AnyFrame::U16(Frame::contiguous(&frames[k], W, W).unwrap()), t).unwrap()
+    };
+    assert!(step(&mut tr, 0, 0.0).is_valid());
+    assert!(step(&mut tr, 1, DT).is_valid());
+    let stale = step(&mut tr, 1, 2.0 * DT);
+    assert_eq!(stale.state, TrackState::Rejected);
+    assert_eq!(stale.failure, Some(TrackFailure::StaleFrame));
+    assert!(!stale.is_valid() && stale.cam_from_icrs.is_none());
+    let back = step(&mut tr, 2, 0.5 * DT);
+    assert_eq!(back.state, TrackState::Rejected);
+    assert_eq!(back.failure, Some(TrackFailure::TimeNotIncreasing { previous_s: DT }));
+    let same = step(&mut tr, 2, DT);
+    assert_eq!(same.failure, Some(TrackFailure::TimeNotIncreasing { previous_s: DT }));
+    // The tracker is as it was: the next frames track, at their true attitudes.
+    for k in 2..4 {
+        let out = step(&mut tr, k, k as f64 * DT);
+        assert_eq!(out.state, TrackState::Tracking, "frame {k}");
+        let err =
+            angle_between(&(out.cam_from_icrs.unwrap().inverse() * Vector3::z()), &(slew(k).inverse() * Vector3::z()));
+        assert!(err < 10.0 * ARCSEC, "frame {k}: {} arcsec", err / ARCSEC);
+    }
 }
 
 /// A tracker with no prior at all: acquisition by the lost-in-space solver.

@@ -98,23 +98,43 @@ pub fn reduced_chi_square(loss: f64, n_stars: usize) -> f64 {
     if n_stars < 2 { f64::NAN } else { 2.0 * loss / (2 * n_stars - 3) as f64 }
 }
 
-/// The covariance inflated by the fit's own residuals when they are larger than the sigmas predict:
-/// `P * max(1, chi2_reduced)` (the a-posteriori variance factor of least squares). It keeps a solution's reported
-/// uncertainty honest when the per-star sigmas are underestimated (unknown gain, JPEG artefacts, lens distortion
-/// the model lacks); it never shrinks the a-priori covariance.
-pub fn inflated_covariance(covariance_cam_rad2: &Matrix3<f64>, loss: f64, n_stars: usize) -> Matrix3<f64> {
-    let chi2 = reduced_chi_square(loss, n_stars);
-    if chi2.is_finite() && chi2 > 1.0 { covariance_cam_rad2 * chi2 } else { *covariance_cam_rad2 }
+/// The covariance scaled by the a-posteriori variance factor of the fit, up or down, with the given sigmas as a
+/// prior worth `prior_dof` degrees of freedom:
+/// `P * (2 loss + prior_dof) / (nu + prior_dof)`, `nu = 2 n - 3` (so `prior_dof = 0` is the plain reduced
+/// chi-square and `prior_dof -> infinity` keeps `P`). Sigmas that are only a placeholder (a caller who gave none)
+/// take `prior_dof = 0`: the fit's own scatter sets the scale. Sigmas from a noise model (detection) take a finite
+/// prior: a fit of a handful of stars cannot shrink them to nothing by chance, and a fit whose residuals are larger
+/// than the sigmas say (hot pixels, JPEG artefacts, distortion the model lacks) grows them. Keeps `P` when the factor
+/// is undefined (fewer than two stars) or not positive (a noise-free fit with no prior).
+pub fn scaled_covariance(
+    covariance_cam_rad2: &Matrix3<f64>,
+    loss: f64,
+    n_stars: usize,
+    prior_dof: f64,
+) -> Matrix3<f64> {
+    if n_stars < 2 {
+        return *covariance_cam_rad2;
+    }
+    let factor = variance_factor(2.0 * loss, (2 * n_stars - 3) as f64, prior_dof);
+    if factor.is_finite() && factor > 0.0 { covariance_cam_rad2 * factor } else { *covariance_cam_rad2 }
 }
 
-/// The covariance scaled by the fit's reduced chi-square, up or down: `P * chi2_reduced` (the a-posteriori
-/// variance factor). For per-star sigmas that are only a placeholder (a caller who gave none gets the solver's
-/// default), the fit's own scatter is the better estimate of the centroid noise, so the reported uncertainty
-/// follows the data in both directions. Keeps `P` when the factor is undefined (fewer than two stars) or zero (a
-/// noise-free fit, where a zero covariance would claim a perfect attitude).
-pub fn rescaled_covariance(covariance_cam_rad2: &Matrix3<f64>, loss: f64, n_stars: usize) -> Matrix3<f64> {
-    let chi2 = reduced_chi_square(loss, n_stars);
-    if chi2.is_finite() && chi2 > 0.0 { covariance_cam_rad2 * chi2 } else { *covariance_cam_rad2 }
+/// The a-posteriori variance factor of a least-squares fit with chi-square `chi2` on `nu` degrees of freedom,
+/// the a-priori sigmas counting as `prior_dof` more: `s^2 = (chi2 + prior_dof) / (nu + prior_dof)`, times
+/// `n / (n - 2)` (`n = nu + prior_dof`, for `n > 2`): with an estimated scale the error over the reported sigma
+/// follows Student's t on `n` degrees of freedom, whose variance is `n / (n - 2)`, so the factor makes the reported
+/// covariance the error's variance (RMS of error / sigma 1) also for a fit of a handful of stars. 1 for an
+/// infinite prior; NaN for a negative or NaN prior.
+pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
+    if !(prior_dof >= 0.0) {
+        return f64::NAN;
+    }
+    if prior_dof.is_infinite() {
+        return 1.0;
+    }
+    let n = nu + prior_dof;
+    let t = if n > 2.0 { n / (n - 2.0) } else { 3.0 };
+    (chi2 + prior_dof) / n * t
 }
 
 #[cfg(test)]
@@ -180,12 +200,17 @@ mod tests {
     }
 
     #[test]
-    fn inflation_only_grows_the_covariance() {
+    fn variance_factor_scales_both_ways_with_a_prior() {
         let p = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 3.0));
         assert_eq!(reduced_chi_square(3.5, 5), 1.0);
-        assert_eq!(inflated_covariance(&p, 3.5 * 4.0, 5), p * 4.0);
-        assert_eq!(inflated_covariance(&p, 1.0, 5), p);
-        assert_eq!(inflated_covariance(&p, f64::NAN, 5), p);
+        // nu = 7: the plain factor is 2 loss / 7; a prior of 7 dof halves the way to 1.
+        // (Each times Student's n / (n - 2): 7 / 5 and 14 / 12.)
+        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 0.0) - p * (4.0 * 1.4)).abs().max() < 1e-14);
+        assert!((scaled_covariance(&p, 3.5 * 0.25, 5, 0.0) - p * (0.25 * 1.4)).abs().max() < 1e-14);
+        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 7.0) - p * (2.5 * 14.0 / 12.0)).abs().max() < 1e-14);
+        assert_eq!(scaled_covariance(&p, 3.5 * 4.0, 5, f64::INFINITY), p);
+        assert_eq!(scaled_covariance(&p, f64::NAN, 5, 0.0), p);
+        assert_eq!(scaled_covariance(&p, 0.0, 5, 0.0), p);
         assert!(reduced_chi_square(1.0, 1).is_nan());
     }
 }

@@ -17,20 +17,32 @@
 //!    the image and catalog edges, twice), and must lie in the allowed range (with a camera: the edge sums must
 //!    agree to `pattern_tolerance`). QUEST on the four pairs gives an attitude; all four residuals must be below
 //!    the match radius (this rejects mirror images and near-misses in ratio space).
-//! 5. **Verification against the whole catalog.** The catalog stars imaged at that attitude ([`crate::field`]),
-//!    brightest first, the `K` brightest of them (`K = max(verification_stars_factor * N, 10)` for the `N`
-//!    centroids patterns are formed from, at most `pattern_checking_stars`), are matched one-to-one to the centroids within `r` pixels (`match_radius_frac` of the frame's larger
-//!    side). If the attitude were wrong, each of the `N - 4` other centroids would land within `r` of one of the
-//!    `K` stars with probability about `p = K pi r^2 / (W H)`, independently; the **false-match probability** is
-//!    the binomial tail `P_false = P(X >= m - 4)`, `X ~ Binomial(N - 4, p)`, for `m` matches. The candidate is
-//!    accepted when `P_false * candidates_tried < false_match_threshold` (default 1e-9; see Caveats).
-//! 6. **Refinement.** Every centroid is matched to the nearest imaged catalog star (all of them, not only the
-//!    `K` brightest; every centroid given, up to `max_centroids`) within `r`, then within `max(5 rms, 1.5 px)`; in
-//!    between, the focal length is re-estimated by least squares (FOV mode) and QUEST is solved again with
-//!    per-star `sigma = sigma_px / F`. In FOV mode with at least [`MIN_MATCHES_FOR_K1`] matches, a second round
-//!    also fits the radial distortion `k1` (`x = c + F u (1 + k1 |u|^2)`, `u` normalised) and keeps it only when
-//!    it at least halves the RMS pixel residual (a weakly determined `k1` fitted to noise would move `F` and the
-//!    boresight). The FOV reported is the angle between the rays of opposite edge midpoints through that model.
+//! 5. **Verification against the catalog, at the frame's depth** ([`Solver::evidence`]). The catalog stars imaged
+//!    at that attitude are taken brightest first, skipping any with [`EVIDENCE_PLACE_CAP`] brighter evidence
+//!    stars or pattern centroids within [`EVIDENCE_SPREAD_FRAC`] of the frame's side (a cluster or a double star is
+//!    one place on the sky, so it cannot hold a solution up alone; a rotation about a cluster that keeps its
+//!    members matched is not confirmed by them). The pattern's own stars are never evidence. Each is confirmed by the nearest unused centroid within `r` pixels (`match_radius_frac` of the
+//!    frame's larger side) whose brightness rank is compatible with the star's
+//!    ([`SolveParams::brightness_rank_factor`]: a planet at the head of the list is not a faint star's image, and
+//!    the faint tail of a deep detection list is only compared with faint stars). If the attitude were wrong the
+//!    centroids would fall independently of the catalog, so star `j` is confirmed by chance with probability
+//!    `q_j = n_j pi r^2 / (W H)` for its `n_j` compatible centroids; `m_J` confirmations among the `J` brightest
+//!    evidence stars against the mean `sum q_j` is a Poisson tail. The depth `J` with the strongest evidence is
+//!    the frame's own depth, so extra faint centroids or catalog stars deeper than the frame neither help nor
+//!    count against; the **false-match probability** is the smallest tail times the number of depths compared.
+//!    A candidate is accepted when `P_false * candidates_tried < false_match_threshold` (default 1e-9; see
+//!    Caveats), and again after the refinement at the refined attitude.
+//! 6. **Robust refinement.** Every centroid is matched to the nearest imaged catalog star (all of them, not only
+//!    the evidence stars; every centroid given, up to `max_centroids`) within `r`, then within `max(5 rms, 1.5 px)`.
+//!    Each round drops the matches whose residual exceeds `outlier_gate_sigma` times their own sigma times the
+//!    robust scale of all normalised residuals ([`Solver::gate`]; a hot pixel beside a faint star or a false source
+//!    on a missing star's place leaves the fit); the focal length (FOV mode) is re-estimated by least squares and
+//!    QUEST is solved again on the inliers with `sigma = sigma_px / F`. The covariance is QUEST's scaled by the
+//!    inliers' reduced chi-square both ways, against a prior of [`SIGMA_PRIOR_DOF`] when sigmas were given
+//!    ([`crate::attitude::scaled_covariance`]). In FOV mode with at least [`MIN_MATCHES_FOR_K1`] matches, a second
+//!    round also fits the radial distortion `k1` (`x = c + F u (1 + k1 |u|^2)`, `u` normalised) and keeps it only
+//!    when it at least halves the RMS pixel residual (a weakly determined `k1` fitted to noise would move `F` and
+//!    the boresight). The FOV reported is the angle between the rays of opposite edge midpoints through that model.
 //!
 //! Budget: `should_stop` is called before every pattern (with the number of candidates tried so far); when it
 //! returns true the solve ends with [`SolveOutcome::Timeout`]. The closure keeps the core free of clocks, so tests
@@ -54,7 +66,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::pattern::{EDGES, bin_of, pattern_geometry};
 use super::pattern_index::PatternIndex;
 use crate::attitude::pointing::{Pointing, pointing_from_cam_from_icrs};
-use crate::attitude::{inflated_covariance, quest_estimate, rescaled_covariance};
+use crate::attitude::{quest_estimate, scaled_covariance};
 use crate::camera::{Camera, CameraParams, focal_length_px_from_fov};
 use crate::catalog::Catalog;
 use crate::error::{Error, Result};
@@ -90,8 +102,14 @@ pub struct SolveParams {
     pub match_radius_frac: f64,
     /// A candidate is accepted when its false-match probability is below this (0 to 1).
     pub false_match_threshold: f64,
-    /// Verification uses the `max(factor * N, 10)` brightest imaged catalog stars (>= 0.5).
-    pub verification_stars_factor: f64,
+    /// Brightness-rank tolerance of verification: the catalog star of rank `j` (0 = brightest imaged) may only be
+    /// confirmed by a centroid of rank `i` with `(j + 1) / a - s <= i < a (j + 1) + s` (`a` this factor,
+    /// `s` = [`RANK_SLACK`]), so a source far brighter than any catalog star of the field is never counted as a
+    /// faint one and faint extra detections never count against a bright star (1 to 100).
+    pub brightness_rank_factor: f64,
+    /// A match whose residual exceeds this many sigmas (its own sigma times the fit's robust scale, at least 1) is
+    /// dropped from the attitude fit (2 to 100).
+    pub outlier_gate_sigma: f64,
     /// At most this many centroids take part in verification and refinement (>= 4).
     pub max_centroids: usize,
     /// Centroid sigma used when none is given, pixels (> 0).
@@ -109,7 +127,8 @@ impl Default for SolveParams {
             pattern_tolerance: 0.005,
             match_radius_frac: 0.01,
             false_match_threshold: 1e-9,
-            verification_stars_factor: 1.5,
+            brightness_rank_factor: 4.0,
+            outlier_gate_sigma: 5.0,
             max_centroids: 100,
             default_sigma_px: 0.5,
             mag_limit_v: f64::INFINITY,
@@ -133,8 +152,11 @@ impl SolveParams {
         if !(self.false_match_threshold > 0.0 && self.false_match_threshold <= 1.0) {
             return Err(Error::invalid("false_match_threshold", self.false_match_threshold, "in (0, 1]"));
         }
-        if !(self.verification_stars_factor >= 0.5 && self.verification_stars_factor <= 100.0) {
-            return Err(Error::invalid("verification_stars_factor", self.verification_stars_factor, "in [0.5, 100]"));
+        if !(self.brightness_rank_factor >= 1.0 && self.brightness_rank_factor <= 100.0) {
+            return Err(Error::invalid("brightness_rank_factor", self.brightness_rank_factor, "in [1, 100]"));
+        }
+        if !(self.outlier_gate_sigma >= 2.0 && self.outlier_gate_sigma <= 100.0) {
+            return Err(Error::invalid("outlier_gate_sigma", self.outlier_gate_sigma, "in [2, 100]"));
         }
         if self.max_centroids < 4 {
             return Err(Error::invalid("max_centroids", self.max_centroids, ">= 4"));
@@ -294,6 +316,48 @@ pub fn binomial_tail(n: usize, p: f64, k: usize) -> f64 {
     sum.min(1.0)
 }
 
+/// `ln P(X >= k)` for `X ~ Poisson(lambda)` (0 for `k = 0`; `-inf` for `lambda = 0 < k`). The tail of a sum of
+/// independent rare events with mean `lambda`: an upper bound on the binomial and Poisson-binomial tails of the
+/// same mean in the range used here (`lambda < k`), so a false-match probability computed with it is conservative.
+pub fn ln_poisson_tail(lambda: f64, k: usize) -> f64 {
+    if k == 0 {
+        return 0.0;
+    }
+    if !(lambda > 0.0) {
+        return f64::NEG_INFINITY;
+    }
+    // ln of the first term lambda^k e^-lambda / k!, then the ratio series 1 + lambda/(k+1) + ...
+    let mut ln_first = -lambda + k as f64 * lambda.ln();
+    for i in 2..=k {
+        ln_first -= (i as f64).ln();
+    }
+    let (mut term, mut sum) = (1.0f64, 1.0f64);
+    for i in (k + 1)..(k + 2000) {
+        term *= lambda / i as f64;
+        sum += term;
+        if term < 1e-17 * sum {
+            break;
+        }
+    }
+    (ln_first + sum.ln()).min(0.0)
+}
+
+/// Radius of the neighbourhood within which verification counts at most [`EVIDENCE_PLACE_CAP`] places, as a fraction
+/// of the frame's larger side (module docs, step 5).
+pub const EVIDENCE_SPREAD_FRAC: f64 = 0.1;
+
+/// A catalog star takes part in verification only while fewer than this many brighter ones (or pattern
+/// centroids) lie within the [`EVIDENCE_SPREAD_FRAC`] neighbourhood: a cluster (the Pleiades) or a double star is
+/// one place on the sky, not many independent ones, and cannot hold a solution up alone.
+pub const EVIDENCE_PLACE_CAP: usize = 3;
+
+/// Additive slack of the brightness-rank window of verification (see [`SolveParams::brightness_rank_factor`]).
+pub const RANK_SLACK: usize = 6;
+
+/// Degrees of freedom given to per-star sigmas from the caller when the fit's residuals rescale the covariance
+/// (see [`crate::attitude::scaled_covariance`]).
+pub const SIGMA_PRIOR_DOF: f64 = 10.0;
+
 /// The working geometry of the current solve.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
@@ -367,6 +431,9 @@ struct Verified {
     q: UnitQuaternion<f64>,
     f: f64,
     p_false: f64,
+    /// Catalog indices of the pattern's stars and the centroids they were paired with (not counted as evidence).
+    pattern_cat: [usize; 4],
+    pattern_det: [usize; 4],
 }
 
 /// The solver: scratch buffers reused across solves (no allocation per solve after warm-up).
@@ -402,6 +469,12 @@ pub struct Solver {
     obs: Vec<Vector3<f64>>,
     refv: Vec<Vector3<f64>>,
     sig: Vec<f64>,
+    /// Per centroid: already confirmed a catalog star (verification).
+    used: Vec<bool>,
+    /// Pixels of the places already counted by verification.
+    slotted: Vec<[f64; 2]>,
+    /// Per centroid: normalised residual of its match (refinement gating).
+    z: Vec<f64>,
     /// Radial distortion used by [`Solver::project`] in FOV mode (0 outside the refinement).
     k1: f64,
 }
@@ -740,33 +813,111 @@ impl Solver {
                 return Ok(None);
             }
         }
-        // Verification against the K brightest catalog stars imaged at (q, f).
+        // Verification against the catalog stars imaged at (q, f).
         self.project_cone(catalog, frame, optics, &q, f, params.mag_limit_v, true)?;
         self.project(catalog, frame, optics, &q, f);
-        // Verification uses the centroids patterns are formed from (the brightest); the rest, when more are given,
-        // take part in the refinement only (more stars, further out: a better focal length and distortion).
-        let n = xy.len().min(params.pattern_checking_stars);
-        let k_max = ((params.verification_stars_factor * n as f64).ceil() as usize).max(10);
-        let kk = self.field.len().min(k_max);
-        if kk < self.field.len() {
-            let mags = catalog.mag_v();
-            self.field.select_nth_unstable_by(kk - 1, |a, b| {
-                mags[a.catalog_index].total_cmp(&mags[b.catalog_index]).then(a.catalog_index.cmp(&b.catalog_index))
-            });
+        let ps = index.pattern_stars();
+        let pattern_cat = [
+            ps[usize::from(rec.stars[0])] as usize,
+            ps[usize::from(rec.stars[1])] as usize,
+            ps[usize::from(rec.stars[2])] as usize,
+            ps[usize::from(rec.stars[3])] as usize,
+        ];
+        let pattern_det = [ids[order[0]], ids[order[1]], ids[order[2]], ids[order[3]]];
+        let p_false = self.evidence(catalog, xy, frame, params, r_match_px, &pattern_cat, &pattern_det);
+        if p_false < params.false_match_threshold {
+            Ok(Some(Verified { q, f, p_false, pattern_cat, pattern_det }))
+        } else {
+            Ok(None)
         }
+    }
+
+    /// Step 5 of the module docs: the false-match probability of the attitude that imaged `self.field` (which this
+    /// sorts, brightest first). Catalog stars are taken brightest first, none with [`EVIDENCE_PLACE_CAP`] places
+    /// already counted within [`EVIDENCE_SPREAD_FRAC`] of the frame's side; each is confirmed by the nearest unused centroid within `r_match_px` whose
+    /// brightness rank is compatible ([`SolveParams::brightness_rank_factor`]). Under the hypothesis that the
+    /// attitude is wrong, the centroids fall independently of the catalog, so star `j` is confirmed by chance with
+    /// probability `q_j = n_j pi r^2 / (W H)` for the `n_j` centroids of compatible rank; after the `J` brightest
+    /// evidence stars, `m_J` confirmed against the mean `sum q_j` is a Poisson tail ([`ln_poisson_tail`]). The
+    /// depth `J` that gives the strongest evidence is the frame's own depth; the probability reported is the
+    /// smallest tail times the number of depths compared (Bonferroni), so extra faint centroids or catalog stars
+    /// below the frame's depth neither help nor hurt. The pattern's own four stars and centroids are never
+    /// evidence.
+    #[allow(clippy::too_many_arguments)]
+    fn evidence(
+        &mut self,
+        catalog: &Catalog,
+        xy: &[[f64; 2]],
+        frame: &Frame,
+        params: &SolveParams,
+        r_match_px: f64,
+        pattern_cat: &[usize; 4],
+        pattern_det: &[usize; 4],
+    ) -> f64 {
+        let mags = catalog.mag_v();
+        self.field.sort_unstable_by(|a, b| {
+            mags[a.catalog_index].total_cmp(&mags[b.catalog_index]).then(a.catalog_index.cmp(&b.catalog_index))
+        });
+        let n = xy.len();
+        self.used.clear();
+        self.used.resize(n, false);
+        for &d in pattern_det {
+            self.used[d] = true;
+        }
+        // Places already holding evidence (the pattern's four centroids first): a catalog star with
+        // EVIDENCE_PLACE_CAP of them within `spread` px is not an independent place on the sky.
+        let spread2 = (EVIDENCE_SPREAD_FRAC * frame.width.max(frame.height)).powi(2);
+        self.slotted.clear();
+        self.slotted.extend(pattern_det.iter().map(|&d| xy[d]));
         let r2 = r_match_px * r_match_px;
-        let mut matches = 0usize;
-        for s in &self.field[..kk] {
-            if self.nearest_centroid(xy, n, s.pixel, r2).is_some() {
-                matches += 1;
+        let q_per_centroid = std::f64::consts::PI * r2 / (frame.width * frame.height);
+        let a = params.brightness_rank_factor;
+        let (mut lambda, mut confirmed) = (0.0f64, 0usize);
+        let mut best_ln = 0.0f64;
+        let mut examined = 0usize;
+        for j in 0..self.field.len() {
+            let s = self.field[j];
+            if pattern_cat.contains(&s.catalog_index) {
+                continue;
+            }
+            let lo_rank = ((((j + 1) as f64) / a).floor() as usize).saturating_sub(RANK_SLACK);
+            if lo_rank >= n {
+                break; // no centroid is bright enough to be this star or any fainter one
+            }
+            let p = s.pixel;
+            let crowd = self.slotted.iter().filter(|o| (o[0] - p[0]).powi(2) + (o[1] - p[1]).powi(2) < spread2).count();
+            if crowd >= EVIDENCE_PLACE_CAP {
+                continue;
+            }
+            self.slotted.push(p);
+            let lo = lo_rank;
+            let hi = ((a * (j + 1) as f64).ceil() as usize + RANK_SLACK).min(n);
+            let n_compatible = (hi - lo) - pattern_det.iter().filter(|&&d| d >= lo && d < hi).count();
+            lambda += (n_compatible as f64 * q_per_centroid).min(1.0);
+            examined += 1;
+            let mut best = None;
+            let mut best_d = r2;
+            let used = &self.used;
+            for_near_in(&self.grid, &self.cell_head, &self.cell_next, &self.outside, p, |c| {
+                if c < lo || c >= hi || used[c] {
+                    return;
+                }
+                let d = (xy[c][0] - p[0]).powi(2) + (xy[c][1] - p[1]).powi(2);
+                if d < best_d || (d == best_d && best.is_some_and(|b| c < b)) {
+                    best_d = d;
+                    best = Some(c);
+                }
+            });
+            if let Some(c) = best {
+                self.used[c] = true;
+                confirmed += 1;
+                best_ln = best_ln.min(ln_poisson_tail(lambda, confirmed));
+            } else if confirmed == 0 && examined >= 8 {
+                // Eight evidence stars and not one confirmed: no depth can give this attitude support.
+                break;
             }
         }
-        if matches < 4 {
-            return Ok(None);
-        }
-        let p = (kk as f64 * std::f64::consts::PI * r2 / (frame.width * frame.height)).min(1.0);
-        let p_false = binomial_tail(n.saturating_sub(4), p, matches - 4);
-        if p_false < params.false_match_threshold { Ok(Some(Verified { q, f, p_false })) } else { Ok(None) }
+        (best_ln.exp() * confirmed.max(1) as f64).min(1.0)
     }
 
     /// Fills `self.cone` with the catalog stars within the field cone at `(q, f)` (widened by 3 % when `wide`, so
@@ -852,31 +1003,6 @@ impl Solver {
         }
     }
 
-    /// Calls `visit(c)` for every centroid that may lie within one cell of `p` (and every centroid outside the
-    /// frame).
-    #[inline]
-    fn for_near(&self, p: [f64; 2], visit: impl FnMut(usize)) {
-        for_near_in(&self.grid, &self.cell_head, &self.cell_next, &self.outside, p, visit);
-    }
-
-    /// The nearest of the first `limit` centroids within `sqrt(r2)` px of `p` (`r2` at most the grid cell squared).
-    #[inline]
-    fn nearest_centroid(&self, xy: &[[f64; 2]], limit: usize, p: [f64; 2], r2: f64) -> Option<usize> {
-        let mut best = None;
-        let mut best_d = r2;
-        self.for_near(p, |c| {
-            if c >= limit {
-                return;
-            }
-            let d = (xy[c][0] - p[0]).powi(2) + (xy[c][1] - p[1]).powi(2);
-            if d < best_d || (d == best_d && best.is_some_and(|b| c < b)) || (d == best_d && best.is_none()) {
-                best_d = d;
-                best = Some(c);
-            }
-        });
-        best
-    }
-
     /// Step 6: match everything, re-estimate `F`, QUEST with per-star sigma.
     #[allow(clippy::too_many_arguments)]
     fn refine(
@@ -916,7 +1042,7 @@ impl Solver {
                 // Cheap test first: the chi-square drop one Gauss-Newton step with `k1` predicts at the pinhole
                 // solution (`b^T A^-1 b`); the pass runs only when it predicts at least half of the chi-square gone
                 // (outlier matches at the first radius dilute it; the final test below is on the fitted RMS).
-                let (jtj, jtr, chi2) = self.normal_equations(xy, frame.center, f, 0.0, true);
+                let (jtj, jtr, chi2) = self.normal_equations(xy, frame.center, f, 0.0, true, |_| 1.0);
                 let gain = jtj.cholesky().map_or(0.0, |ch| jtr.dot(&ch.solve(&jtr)));
                 if !(gain >= 0.5 * chi2) {
                     break;
@@ -937,6 +1063,7 @@ impl Solver {
                         }
                     }
                 }
+                self.gate(xy, sigma_px, params);
                 self.match_cat.clear();
                 for &s in &self.match_of {
                     self.match_cat.push(if s == usize::MAX { usize::MAX } else { self.field[s].catalog_index });
@@ -965,7 +1092,7 @@ impl Solver {
                 if !frame.known {
                     let fit_k1 = pass == 1;
                     let k1 = self.k1;
-                    let (mut jtj, mut jtr, _) = self.normal_equations(xy, frame.center, f, k1, fit_k1);
+                    let (mut jtj, mut jtr, _) = self.normal_equations(xy, frame.center, f, k1, fit_k1, |_| 1.0);
                     if !fit_k1 {
                         jtj[(4, 4)] = 1.0;
                         jtr[4] = 0.0;
@@ -1006,11 +1133,10 @@ impl Solver {
                 q = est.cam_from_icrs;
                 // Sigmas from the caller (detection): inflate only, when the fit scatters more than they say.
                 // No sigmas (the default is a placeholder): the fit's own scatter sets the scale, both ways.
-                cov = if sigma_px.is_some() {
-                    inflated_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars)
-                } else {
-                    rescaled_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars)
-                };
+                // The fit's own residuals (inliers only) rescale the covariance both ways: fully when no sigmas were
+                // given (the default is a placeholder), against a prior of SIGMA_PRIOR_DOF when they were.
+                let prior_dof = if sigma_px.is_some() { SIGMA_PRIOR_DOF } else { 0.0 };
+                cov = scaled_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars, prior_dof);
                 // Robust scale of the residuals: for 2-D Gaussian errors the median residual is 1.177 sigma, so
                 // outliers (false stars on faint catalog stars) do not widen the next match radius.
                 self.resid.clear();
@@ -1030,9 +1156,10 @@ impl Solver {
                 self.k1 = 0.0;
             }
         }
-        // Final matches at the final attitude.
+        // Final matches at the final attitude, gated as in the loop.
         self.project(catalog, frame, optics, &q, f);
         self.match_all(xy, radius);
+        self.gate(xy, sigma_px, params);
         let own;
         let cam = match optics {
             Optics::Camera(c) => c,
@@ -1045,6 +1172,7 @@ impl Solver {
                         self.k1 = 0.0;
                         self.project(catalog, frame, optics, &q, f);
                         self.match_all(xy, radius);
+                        self.gate(xy, sigma_px, params);
                         Self::camera_for(frame, optics, f, 0.0)?
                     }
                 };
@@ -1083,6 +1211,22 @@ impl Solver {
         // `2 atan(W / 2F)`), with the fitted distortion in FOV mode.
         let (fov_x_rad, fov_y_rad) = (cam.fov_x_rad(), cam.fov_y_rad());
         let optics_sigma = if frame.known { OpticsSigma::default() } else { self.optics_sigma(xy, frame, f) };
+        if !frame.known {
+            // The focal length (and k1) were fitted with the attitude: the attitude covariance is the rotation block
+            // of the joint fit's inverse normal matrix (weighted by the centroid sigmas), so a field whose stars sit
+            // off-centre reports the scale-attitude coupling it has. Scaled like QUEST's.
+            if let Some(p) = self.joint_attitude_covariance(xy, frame, f, sigma_px, params) {
+                cov = p;
+            }
+        }
+        // (After everything that reads `self.field` through `self.match_of`: `evidence` sorts it.)
+        // The refined attitude must still be what the catalog supports (the refinement may have dropped matches or
+        // moved): the same evidence test at the final attitude, with the same multiple-comparison correction.
+        let p_final = self.evidence(catalog, xy, frame, params, r_match_px, &ver.pattern_cat, &ver.pattern_det);
+        if p_final * tried as f64 >= params.false_match_threshold {
+            return Ok(None);
+        }
+        let false_match_probability = p_final.max(ver.p_false);
         Ok(Some(Solution {
             cam_from_icrs: q,
             pointing: pointing_from_cam_from_icrs(&q),
@@ -1095,17 +1239,44 @@ impl Solver {
             optics_sigma,
             matches,
             rms_residual_rad,
-            false_match_probability: ver.p_false,
+            false_match_probability,
             candidates_tried: tried,
             patterns_tried: patterns,
         }))
+    }
+
+    /// The attitude covariance (camera frame, rad^2) of the final FOV-mode fit: the `w` block of the inverse of the
+    /// weighted normal matrix in `(w, F, k1)` (`k1` only when kept), times the variance factor of the weighted
+    /// residuals (against a prior of [`SIGMA_PRIOR_DOF`] when sigmas were given). `None` when singular or without
+    /// spare degrees of freedom.
+    fn joint_attitude_covariance(
+        &self,
+        xy: &[[f64; 2]],
+        frame: &Frame,
+        f: f64,
+        sigma_px: Option<&[f64]>,
+        params: &SolveParams,
+    ) -> Option<Matrix3<f64>> {
+        let with_k1 = self.k1 != 0.0;
+        let weight = |c: usize| sigma_px.map_or(params.default_sigma_px, |v| v[c]).powi(-2);
+        let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1, weight);
+        if !with_k1 {
+            jtj[(4, 4)] = 1.0; // pinned: no k1 column
+        }
+        let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
+        let n_par = if with_k1 { 5 } else { 4 };
+        let inv = (n_obs > n_par).then(|| jtj.try_inverse()).flatten()?;
+        let prior_dof = if sigma_px.is_some() { SIGMA_PRIOR_DOF } else { 0.0 };
+        let factor = crate::attitude::variance_factor(chi2, (n_obs - n_par) as f64, prior_dof);
+        let p: Matrix3<f64> = inv.fixed_view::<3, 3>(0, 0).into();
+        (factor.is_finite() && factor > 0.0 && p.iter().all(|v| v.is_finite())).then(|| p * factor)
     }
 
     /// [`OpticsSigma`] of the final FOV-mode fit at `(f, self.k1)` over the final matches (`self.field` projected at
     /// the final attitude).
     fn optics_sigma(&self, xy: &[[f64; 2]], frame: &Frame, f: f64) -> OpticsSigma {
         let with_k1 = self.k1 != 0.0;
-        let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1);
+        let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1, |_| 1.0);
         let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
         let n_par = if with_k1 { 5 } else { 4 };
         if !with_k1 {
@@ -1149,8 +1320,9 @@ impl Solver {
         }
     }
 
-    /// Gauss-Newton normal equations `(J^T J, J^T r, r^T r)` of the FOV-mode model (pixel residuals of the matched
-    /// centroids, `self.match_of` into `self.field`) in `(w, F, k1)` at `(f, k1)`; the `k1` column is zero unless
+    /// Gauss-Newton normal equations `(J^T W J, J^T W r, r^T W r)` of the FOV-mode model (pixel residuals of the
+    /// matched centroids, `self.match_of` into `self.field`) in `(w, F, k1)` at `(f, k1)`, with the weight
+    /// `weight(c)` of centroid `c` (1 / sigma^2, px^-2; 1 for the unweighted fit); the `k1` column is zero unless
     /// `with_k1`.
     fn normal_equations(
         &self,
@@ -1159,6 +1331,7 @@ impl Solver {
         f: f64,
         k1: f64,
         with_k1: bool,
+        weight: impl Fn(usize) -> f64,
     ) -> (nalgebra::Matrix5<f64>, nalgebra::Vector5<f64>, f64) {
         let mut jtj = nalgebra::Matrix5::<f64>::zeros();
         let mut jtr = nalgebra::Vector5::<f64>::zeros();
@@ -1192,13 +1365,47 @@ impl Solver {
                 nalgebra::Vector5::new(jw[(1, 0)], jw[(1, 1)], jw[(1, 2)], sc * uy, jk_y),
             ];
             let res = [xy[c][0] - center[0] - f * sc * ux, xy[c][1] - center[1] - f * sc * uy];
+            let wc = weight(c);
             for (row, r) in rows.iter().zip(res) {
-                jtj += row * row.transpose();
-                jtr += row * r;
-                chi2 += r * r;
+                jtj += row * row.transpose() * wc;
+                jtr += row * (r * wc);
+                chi2 += r * r * wc;
             }
         }
         (jtj, jtr, chi2)
+    }
+
+    /// Drops from `self.match_of` every match whose pixel residual at the current projection (`self.field`) is
+    /// improbable: above `outlier_gate_sigma` times its own sigma (the
+    /// caller's, else the default) times the robust scale of all the normalised residuals (their median over 1.1774, the median of a 2-D Gaussian's
+    /// radius in sigmas; at least 1, so honest sigmas gate at `outlier_gate_sigma`). Recomputed at every round of
+    /// the refinement, so a star dropped while the attitude was still rough comes back once it fits. A hot pixel or
+    /// a false source on a catalog star whose own image is missing fits badly at its small sigma and leaves the fit.
+    fn gate(&mut self, xy: &[[f64; 2]], sigma_px: Option<&[f64]>, params: &SolveParams) {
+        let sigma_of = |c: usize| sigma_px.map_or(params.default_sigma_px, |v| v[c]);
+        let field = &self.field;
+        let z_of = |c: usize, s: usize| {
+            let p = field[s].pixel;
+            (xy[c][0] - p[0]).hypot(xy[c][1] - p[1]) / sigma_of(c)
+        };
+        self.z.clear();
+        for (c, &s) in self.match_of.iter().enumerate() {
+            if s != usize::MAX {
+                self.z.push(z_of(c, s));
+            }
+        }
+        if self.z.len() < 2 {
+            return;
+        }
+        let mid = self.z.len() / 2;
+        self.z.select_nth_unstable_by(mid, f64::total_cmp);
+        let limit = params.outlier_gate_sigma * (self.z[mid] / 1.1774).max(1.0);
+        for c in 0..self.match_of.len() {
+            let s = self.match_of[c];
+            if s != usize::MAX && !(z_of(c, s) <= limit) {
+                self.match_of[c] = usize::MAX;
+            }
+        }
     }
 
     /// One-to-one matching of centroids to `self.field` within `radius` px, by mutual nearest neighbours: centroid

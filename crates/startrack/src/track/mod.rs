@@ -207,6 +207,9 @@ pub enum TrackState {
     Coasting,
     /// No attitude.
     Lost,
+    /// The frame was not used (a repeat of the previous frame, or a time stamp not after the previous frame's):
+    /// no attitude, and the tracker's state is what it was before the frame (NOT valid).
+    Rejected,
 }
 
 impl TrackState {
@@ -217,6 +220,7 @@ impl TrackState {
             TrackState::Tracking => "tracking",
             TrackState::Coasting => "coasting",
             TrackState::Lost => "lost",
+            TrackState::Rejected => "rejected",
         }
     }
 
@@ -243,6 +247,13 @@ pub enum TrackFailure {
     Degenerate,
     /// The acquirer failed too.
     Acquisition(AcquireFailure),
+    /// The frame's pixels are those of the previous frame (a stale buffer): it measures nothing new.
+    StaleFrame,
+    /// The time stamp is not after the previous frame's.
+    TimeNotIncreasing {
+        /// The previous frame's time, s.
+        previous_s: f64,
+    },
 }
 
 impl TrackFailure {
@@ -253,6 +264,8 @@ impl TrackFailure {
             TrackFailure::ResidualJump { .. } => "residual_jump",
             TrackFailure::Degenerate => "degenerate",
             TrackFailure::Acquisition(a) => a.name(),
+            TrackFailure::StaleFrame => "stale_frame",
+            TrackFailure::TimeNotIncreasing { .. } => "time_not_increasing",
         }
     }
 }
@@ -337,6 +350,9 @@ pub struct Tracker<A: Acquirer> {
     rate: RateFilter,
     valid: Option<Valid>,
     last_time_s: Option<f64>,
+    /// [`FRAME_SAMPLE_PX`] pixels of this frame and of the previous one (repeated-frame test).
+    sample: Vec<u64>,
+    prev_sample: Vec<u64>,
     coast: u32,
     /// The last valid attitude and the rate at that time, kept after a loss to give acquisitions a hint.
     hint_source: Option<(Valid, Vector3<f64>)>,
@@ -378,6 +394,8 @@ impl<A: Acquirer> Tracker<A> {
             acquirer,
             valid: None,
             last_time_s: None,
+            sample: Vec::with_capacity(FRAME_SAMPLE_PX),
+            prev_sample: Vec::with_capacity(FRAME_SAMPLE_PX),
             coast: 0,
             hint_source: None,
             field_scratch: FieldScratch::default(),
@@ -442,15 +460,12 @@ impl<A: Acquirer> Tracker<A> {
         self.windows.clear();
     }
 
-    /// Processes one frame taken at `time_s` (seconds, strictly increasing). Errors (not outcomes): a frame whose
-    /// size differs from the camera's, a non-finite or non-increasing time.
+    /// Processes one frame taken at `time_s` (seconds, increasing). Errors (not outcomes): a frame whose size
+    /// differs from the camera's, a non-finite time. A time stamp not after the previous frame's, or a frame whose
+    /// pixels repeat the previous frame's ([`FRAME_SAMPLE_PX`] pixels on a fixed lattice, compared exactly: a new
+    /// exposure's noise changes them), is the outcome [`TrackState::Rejected`] and leaves the tracker as it was.
     pub fn step(&mut self, frame: &AnyFrame<'_>, time_s: f64) -> Result<TrackOutput> {
         crate::error::require_finite("time_s", time_s)?;
-        if let Some(t) = self.last_time_s {
-            if !(time_s > t) {
-                return Err(Error::invalid("time_s", time_s, format!("> the previous frame's time {t}")));
-            }
-        }
         let (w, h) = frame_size(frame);
         if w != self.camera.width_px() as usize || h != self.camera.height_px() as usize {
             return Err(Error::Shape(format!(
@@ -458,6 +473,17 @@ impl<A: Acquirer> Tracker<A> {
                 self.camera.width_px(),
                 self.camera.height_px()
             )));
+        }
+        if let Some(t) = self.last_time_s {
+            if !(time_s > t) {
+                return Ok(rejected(time_s, TrackFailure::TimeNotIncreasing { previous_s: t }));
+            }
+        }
+        sample_frame(frame, &mut self.sample);
+        let stale = self.last_time_s.is_some() && self.sample == self.prev_sample;
+        std::mem::swap(&mut self.sample, &mut self.prev_sample);
+        if stale {
+            return Ok(rejected(time_s, TrackFailure::StaleFrame));
         }
         self.last_time_s = Some(time_s);
         let Some(valid) = self.valid else {
@@ -829,6 +855,51 @@ impl<A: Acquirer> Tracker<A> {
             let rms_rad = (sum2 / n as f64).sqrt();
             return Ok((q_pred, Solved { estimate: est, rms_rad, chi2 }));
         }
+    }
+}
+
+/// Pixels sampled per frame to recognise a repeated frame ([`Tracker::step`]).
+pub const FRAME_SAMPLE_PX: usize = 4096;
+
+/// The bit patterns of [`FRAME_SAMPLE_PX`] pixels (all of a smaller frame) at a fixed stride through the frame
+/// (a stride coprime-ish to the row length, so the sample covers rows and columns), into `out` (reused).
+fn sample_frame(frame: &AnyFrame<'_>, out: &mut Vec<u64>) {
+    let (w, h) = frame_size(frame);
+    let n = w * h;
+    out.clear();
+    if n == 0 {
+        return;
+    }
+    let count = n.min(FRAME_SAMPLE_PX);
+    let stride = (n / count).max(1) | 1;
+    let read = |k: usize| -> u64 {
+        let (i, j) = (k % w, k / w);
+        match frame {
+            AnyFrame::U8(f) => u64::from(f.row(j)[i]),
+            AnyFrame::U16(f) => u64::from(f.row(j)[i]),
+            AnyFrame::F32(f) => u64::from(f.row(j)[i].to_bits()),
+            AnyFrame::F64(f) => f.row(j)[i].to_bits(),
+        }
+    };
+    for m in 0..count {
+        out.push(read((m * stride + m / 7) % n));
+    }
+}
+
+/// The output for a frame that was not used.
+fn rejected(time_s: f64, why: TrackFailure) -> TrackOutput {
+    TrackOutput {
+        time_s,
+        state: TrackState::Rejected,
+        cam_from_icrs: None,
+        covariance_cam_rad2: Matrix3::from_element(f64::NAN),
+        omega_cam_rad_s: Vector3::from_element(f64::NAN),
+        omega_sigma_rad_s: Vector3::from_element(f64::NAN),
+        n_matched: 0,
+        n_windows: 0,
+        rms_residual_rad: f64::NAN,
+        chi2_reduced: f64::NAN,
+        failure: Some(why),
     }
 }
 
