@@ -94,7 +94,7 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(np.dot(a, b)))
 
 
-def attitude_errors(q_true_xyzw: Sequence[float], q_solved_xyzw: Sequence[float],
+def attitude_errors(q_true_xyzw: Sequence[float] | np.ndarray, q_solved_xyzw: Sequence[float] | np.ndarray,
                     covariance_cam_rad2: np.ndarray | None) -> dict[str, Any]:
     """Boresight and roll errors (arcsec), the rotation error vector in the camera frame (arcsec) and the errors
     over the reported 1-sigma per camera axis (and the Mahalanobis chi^2 of the 3-vector).
@@ -150,7 +150,7 @@ def is_wrong(rec: dict[str, Any]) -> bool:
     return bool(rec.get("solved")) and rec["boresight_error_arcsec"] > WRONG_BORESIGHT_ARCSEC
 
 
-def _finite(a: Iterable[float]) -> list[float]:
+def _finite(a: Iterable[float | None]) -> list[float]:
     return [float(x) for x in a if x is not None and math.isfinite(x)]
 
 
@@ -189,6 +189,7 @@ def summarise_group(recs: list[dict[str, Any]], replay: Callable[[dict[str, Any]
         "gross_rate_of_solved": len(gross) / len(solved) if solved else None,
         "wrong": sum(1 for r in solved if is_wrong(r)),
         "gross_by_reason": _gross_reasons(gross),
+        "gross_by_mechanism": _gross_mechanisms(gross),
         "status": dict(sorted(status.items())),
         "error_over_sigma_solved_not_gross": _sigma_stats([r["error_over_sigma"] for r in ok
                                                            if r.get("error_over_sigma") is not None]),
@@ -221,11 +222,30 @@ def _gross_reasons(gross: list[dict[str, Any]]) -> dict[str, int]:
     return c
 
 
+def mechanism(r: dict[str, Any]) -> str:
+    """What the matches of a solved trial really were: ``all_matches_right`` or the '+'-joined kinds of the wrong
+    ones (``false_star``, ``planet``, ``other_star``, ``hot_pixel``, ``cosmic_hit``, ``false_source``, ...)."""
+    mt = r.get("match_truth")
+    if not mt:
+        return "unknown"
+    bad = sorted(k for k, v in mt.items() if k != "right_star" and v > 0)
+    return "+".join(bad) if bad else "all_matches_right"
+
+
+def _gross_mechanisms(gross: list[dict[str, Any]]) -> dict[str, int]:
+    c: dict[str, int] = {}
+    for r in gross:
+        m = mechanism(r)
+        c[m] = c.get(m, 0) + 1
+    return dict(sorted(c.items(), key=lambda kv: -kv[1]))
+
+
 def _brief(r: dict[str, Any], replay: Callable[[dict[str, Any]], str] | None) -> dict[str, Any]:
     keys = ("seed", "trial", "variant", "params", "status", "boresight_error_arcsec", "roll_error_arcsec",
             "error_over_sigma", "sigma_cam_arcsec", "n_matches", "false_match_probability", "match_truth",
             "wrong_matches", "fov_x_deg_solved")
     d = {k: r.get(k) for k in keys if k in r}
+    d["mechanism"] = mechanism(r)
     if replay is not None:
         d["replay"] = replay(r)
     return d
@@ -413,7 +433,10 @@ def _centroid_match_truth(res: Any, labels: np.ndarray) -> dict[str, Any]:
     wrong = []
     for c, h in zip(res.match_centroid_index, res.match_hip, strict=True):
         lab = int(labels[int(c)])
-        kind = "right_star" if lab == int(h) else ("other_star" if lab > 0 else ("false_star" if lab == 0 else "planet"))
+        if lab == int(h):
+            kind = "right_star"
+        else:
+            kind = "other_star" if lab > 0 else ("false_star" if lab == 0 else "planet")
         counts[kind] += 1
         if kind != "right_star":
             wrong.append({"rank": int(c), "was": kind, "true_hip": lab if lab > 0 else None, "matched_hip": int(h)})
@@ -780,8 +803,8 @@ def _replay_cmd(cmd: str) -> Callable[[dict[str, Any]], str]:
 
 def _git_commit() -> str | None:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
+        return subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=7"], cwd=ROOT,
+                              capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
 

@@ -51,6 +51,8 @@ def test_summary_counts_known_cases() -> None:
     recs += [_rec(bore=3600.0, roll=7200.0, seed=20, variant="b"),  # wrong and gross (boresight and roll)
              _rec(bore=200.0, seed=21, variant="b"),  # gross, not wrong
              _rec(eos=[0.0, 0.0, 8.0], seed=22, variant="a")]  # gross by sigma only
+    recs[8]["match_truth"] = {"right_star": 3, "false_star": 2, "planet": 1}
+    recs[9]["match_truth"] = {"right_star": 9, "false_star": 0}
     out = ct.summarise(recs, ["v"], lambda r: f"--replay {r['seed']}")
     a = out["all"]
     assert (a["trials"], a["solved"], a["gross"], a["wrong"]) == (11, 9, 3, 1)
@@ -58,6 +60,8 @@ def test_summary_counts_known_cases() -> None:
     assert a["gross_by_reason"] == {"boresight_gt_3arcmin": 2, "roll_gt_0p5deg": 1, "sigma_ratio_ge_5_only": 1}
     assert [w["seed"] for w in a["worst_gross"]] == [20, 21, 22]  # worst boresight first
     assert a["worst_gross"][0]["replay"] == "--replay 20"
+    assert a["worst_gross"][0]["mechanism"] == "false_star+planet"
+    assert a["gross_by_mechanism"] == {"false_star+planet": 1, "all_matches_right": 1, "unknown": 1}
     assert a["status"] == {"no_match": 2, "solved": 9}
     # error/sigma RMS: the six clean ones are (0.5, 0.5, 1.0); the two big-error ones too; the sigma case adds 8.
     ng = a["error_over_sigma_solved_not_gross"]
