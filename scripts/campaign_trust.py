@@ -22,7 +22,8 @@ trial per seed, and one set of statistics (``docs/trust-campaigns.md``)::
     (focal length changed), 20-50 % of the stars not rendered, false point sources (up to a third of the star
     count), 0-3 planets of 5-50 x the brightest star, Poisson(10) cosmic-ray hits of mean 5000 e- (on top of the
     sensor's own hot pixels), 0-3000 extra single hot pixels of 200-4000 DN. Optics unknown (the default 10-30 deg
-    FOV search), estimated (FOV hint within +-3 %, 3 % max error) or known (the camera); the gain given to detection in half.
+    FOV search), estimated (FOV hint within +-3 %, 3 % max error) or known (the camera); the gain given to
+    detection in half.
 ``classes``
     Issue 11 failure classes, blind ``solve_image``: ``cubesat_8bit`` (1280x960 at 17 deg, dark-subtracted 8-bit,
     background clipped at 0 DN, noise ~0.8 DN), ``bad_column`` (a bright or noisy column and a saturated bright star
