@@ -62,8 +62,10 @@ def test_tracker_input_errors(fs: FrameSimulator) -> None:
     with pytest.raises(InvalidParameterError):
         tr.step(np.zeros((1024, 1024), np.int32), 0.0)
     tr.step(np.zeros((1024, 1024), np.uint16), 1.0)
-    with pytest.raises(InvalidParameterError):
-        tr.step(np.zeros((1024, 1024), np.uint16), 1.0)  # time must increase
+    r = tr.step(np.zeros((1024, 1024), np.uint16), 1.0)  # time must increase: an outcome, not an attitude
+    assert r.state == "rejected" and not r.valid and r.failure == "time_not_increasing"
+    r = tr.step(np.zeros((1024, 1024), np.uint16), 0.5)
+    assert r.state == "rejected" and r.failure == "time_not_increasing"
     with pytest.raises(InvalidParameterError):
         Tracker(fs.catalog, fs.camera.camera, max_window_px=8)
 

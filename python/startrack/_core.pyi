@@ -630,7 +630,8 @@ def render_gaussian_stamp(
 
 @final
 class TrackResult:
-    """One frame's tracker output (``state``: acquired / tracking (valid), coasting (predicted), lost)."""
+    """One frame's tracker output (``state``: acquired / tracking (valid), coasting (predicted), lost, rejected
+    (the frame was not used: ``failure`` stale_frame or time_not_increasing))."""
 
     @property
     def time_s(self) -> float: ...

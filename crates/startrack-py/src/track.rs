@@ -42,8 +42,10 @@ fn mat3<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Bound<'py, PyArray2<f64>> {
 
 /// One frame's tracker output.
 ///
-/// ``state`` is ``"acquired"``, ``"tracking"`` (both valid), ``"coasting"`` (the prediction, NOT valid) or
-/// ``"lost"`` (no attitude: quaternion, angles and covariance are NaN).
+/// ``state`` is ``"acquired"``, ``"tracking"`` (both valid), ``"coasting"`` (the prediction, NOT valid),
+/// ``"lost"`` (no attitude: quaternion, angles and covariance are NaN) or ``"rejected"`` (the frame was not used:
+/// a repeat of the previous frame, ``failure`` ``"stale_frame"``, or a time stamp not after the previous one,
+/// ``"time_not_increasing"``; no attitude, the tracker's state unchanged).
 #[pyclass(frozen, name = "TrackResult", module = "startrack._core")]
 pub struct PyTrackResult {
     inner: TrackOutput,
@@ -56,7 +58,7 @@ impl PyTrackResult {
     fn time_s(&self) -> f64 {
         self.inner.time_s
     }
-    /// ``"acquired"``, ``"tracking"``, ``"coasting"`` or ``"lost"``.
+    /// ``"acquired"``, ``"tracking"``, ``"coasting"``, ``"lost"`` or ``"rejected"``.
     #[getter]
     fn state(&self) -> &'static str {
         self.inner.state.name()
@@ -113,7 +115,8 @@ impl PyTrackResult {
         self.inner.chi2_reduced
     }
     /// Why this frame did not track (``too_few_matches``, ``residual_jump``, ``degenerate``, or an
-    /// acquisition failure ``no_match``, ``too_few_stars``, ``unusable_frame``, ``no_prior``), or None.
+    /// acquisition failure ``no_match``, ``too_few_stars``, ``unusable_frame``, ``no_prior``; a rejected frame's
+    /// ``stale_frame`` or ``time_not_increasing``), or None.
     #[getter]
     fn failure(&self) -> Option<&'static str> {
         self.inner.failure.map(|f| f.name())
@@ -228,7 +231,8 @@ impl PyTracker {
         Ok(PyTracker { inner })
     }
 
-    /// Processes one frame (2-D array, rows x columns) taken at ``time_s`` (s, strictly increasing).
+    /// Processes one frame (2-D array, rows x columns) taken at ``time_s`` (s, increasing; a time stamp not after
+    /// the previous frame's, or a repeat of the previous frame, gives a ``"rejected"`` result).
     ///
     /// Raises ShapeError for a frame of another size than the camera's, InvalidParameterError for a bad dtype
     /// or time.

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from startrack import _core
+from startrack.cli.sensor_options import add_sensor_options, gain_from
 from startrack.errors import UsageError
 from startrack.io.images import load_image
 from startrack.io.overlay import GREEN, RED, Marks, write_overlay_png
@@ -52,7 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         help="cell size of the local background and noise map, pixels (default 64; 0 = one global background)",
     )
     p.add_argument("--psf-sigma-px", type=float, default=None, metavar="S", help="known PSF Gaussian sigma, pixels")
-    p.add_argument("--gain", type=float, default=None, metavar="E_PER_DN", help="gain, electrons per DN")
+    add_sensor_options(p)
     p.set_defaults(run=run)
 
 
@@ -72,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--local-background must be >= 0, got {args.local_background}")
     if args.max_stars < 1:
         raise UsageError(f"--max-stars must be >= 1, got {args.max_stars}")
+    from startrack.camera import load_camera
+
+    gain = gain_from(args, load_camera(args.camera) if args.camera is not None else None)
     img = load_image(args.image)
     t0 = time.perf_counter()
     det = _core.detect_stars(
@@ -81,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         centroid=args.centroid,
         local_background_cell_px=args.local_background or None,
         psf_sigma_px=args.psf_sigma_px,
-        gain_e_per_dn=args.gain,
+        gain_e_per_dn=gain,
         saturation_dn=img.saturation_dn,
     )
     elapsed_ms = (time.perf_counter() - t0) * 1e3

@@ -17,6 +17,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from startrack.cli.sensor_options import add_sensor_options, gain_from
 from startrack.solve import DEFAULT_MAX_CENTROIDS, format_probability
 
 
@@ -25,7 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("images", nargs="*", type=Path, metavar="IMAGE", help="image files to solve")
     p.add_argument("--centroids", action="append", type=Path, default=[], metavar="FILE.csv",
                    help="centroid list (columns x_px, y_px[, flux_dn][, sigma_px]); repeatable")
-    p.add_argument("--camera", type=Path, default=None, metavar="FILE.toml", help="camera description file")
+    add_sensor_options(p)
     p.add_argument("--fov-deg", type=float, default=None, metavar="X", help="estimated FOV across the width, deg")
     p.add_argument("--fov-max-error-deg", type=float, default=None, metavar="E",
                    help="largest error of --fov-deg, deg (default 0; with neither: the 10-30 deg range)")
@@ -98,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         if out is not None and out.exists():
             raise UsageError(f"{out} exists; not overwritten")
     camera = load_camera(args.camera) if args.camera is not None else None
+    gain = gain_from(args, camera)
     err = args.fov_max_error_deg if args.fov_max_error_deg is not None else 0.0
 
     results: list[dict[str, Any]] = []
@@ -107,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"{path}: no such file")
         if kind == "image":
             sol = solve_image(path, camera=camera, fov_deg=args.fov_deg, fov_max_error_deg=err,
-                              max_centroids=args.max_centroids, timeout_s=args.timeout_s)
+                              max_centroids=args.max_centroids, timeout_s=args.timeout_s, gain_e_per_dn=gain)
             res, w, h = sol.result, sol.width_px, sol.height_px
             d = result_to_dict(res)
             d.update(detect_time_s=sol.detect_time_s, total_time_s=sol.total_time_s, n_detections=len(sol.xy_px),

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from startrack.cli.sensor_options import add_sensor_options, gain_from
 from startrack.errors import InvalidParameterError
 
 IMAGE_SUFFIXES = (".fits", ".fit", ".fts", ".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".npy")
@@ -38,6 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--start-utc", type=str, default=None, help="ISO time of the first frame (UTC)")
     p.add_argument("--pressure-hpa", type=float, default=None, help="air pressure for refraction (0 = none)")
     p.add_argument("--temperature-c", type=float, default=None, help="air temperature for refraction")
+    add_sensor_options(p)
     p.add_argument("-o", "--output", type=Path, default=None, metavar="SERIES.csv|.json", help="attitude series")
     p.add_argument("--plot", type=Path, default=None, metavar="OUT.png", help="RA/Dec/roll plot")
     p.add_argument("--force", action="store_true", help="replace existing output files")
@@ -88,6 +90,9 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(args)
     if (args.folder is None) == (args.scenario is None):
         raise InvalidParameterError("give either a FOLDER or --scenario zenith|mount|slew")
+    if args.scenario is not None and (args.camera is not None or args.gain is not None):
+        raise InvalidParameterError("--camera and --gain describe the camera of a FOLDER of frames; a --scenario "
+                                    "simulates the default camera")
     kw: dict[str, object] = {}
     for name in ("latitude_deg", "longitude_deg", "start_utc", "pressure_hpa", "temperature_c", "exposure_s"):
         if getattr(args, name) is not None:
@@ -133,9 +138,17 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
     if len(files) < 2:
         raise InvalidParameterError(f"{folder} holds {len(files)} frames; at least 2 needed")
     ra, dec, roll = (0.0, 0.0, 0.0) if args.prior is None else _prior(args.prior)
-    cam = default_camera()
-    s = sensor_from_camera(cam)
-    tracker = sequences.make_tracker(load_catalog(), cam.camera, s.gain_e_per_dn, s.psf_sigma_px,
+    if args.camera is not None:
+        from startrack.camera import load_camera
+
+        cam = load_camera(args.camera)
+        gain, psf_sigma_px = gain_from(args, cam), None
+    else:
+        cam = default_camera()
+        s = sensor_from_camera(cam)
+        gain, psf_sigma_px = (args.gain if args.gain is not None else s.gain_e_per_dn), s.psf_sigma_px
+        gain = gain_from(argparse.Namespace(gain=gain), None)
+    tracker = sequences.make_tracker(load_catalog(), cam.camera, gain, psf_sigma_px,
                                      "lost_in_space" if args.prior is None else "prior",
                                      quaternion_from_pointing(ra, dec, roll))
     params = sequences.SeriesParams(scenario="mount", n_frames=len(files), ra_deg=ra, dec_deg=dec, roll_deg=roll,

@@ -463,7 +463,7 @@ impl<A: Acquirer> Tracker<A> {
     /// Processes one frame taken at `time_s` (seconds, increasing). Errors (not outcomes): a frame whose size
     /// differs from the camera's, a non-finite time. A time stamp not after the previous frame's, or a frame whose
     /// pixels repeat the previous frame's ([`FRAME_SAMPLE_PX`] pixels on a fixed lattice, compared exactly: a new
-    /// exposure's noise changes them), is the outcome [`TrackState::Rejected`] and leaves the tracker as it was.
+    /// exposure's noise changes them; a constant frame is not compared), is the outcome [`TrackState::Rejected`] and leaves the tracker as it was.
     pub fn step(&mut self, frame: &AnyFrame<'_>, time_s: f64) -> Result<TrackOutput> {
         crate::error::require_finite("time_s", time_s)?;
         let (w, h) = frame_size(frame);
@@ -480,7 +480,10 @@ impl<A: Acquirer> Tracker<A> {
             }
         }
         sample_frame(frame, &mut self.sample);
-        let stale = self.last_time_s.is_some() && self.sample == self.prev_sample;
+        // A constant frame (a lens cap with no noise, a blank buffer) carries nothing to compare: it is processed,
+        // and fails as such.
+        let constant = self.sample.windows(2).all(|p| p[0] == p[1]);
+        let stale = self.last_time_s.is_some() && !constant && self.sample == self.prev_sample;
         std::mem::swap(&mut self.sample, &mut self.prev_sample);
         if stale {
             return Ok(rejected(time_s, TrackFailure::StaleFrame));
