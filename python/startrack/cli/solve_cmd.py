@@ -56,7 +56,11 @@ def _text(name: str, d: dict[str, Any]) -> str:
     if d["status"] == "unusable_frame":
         return f"{name}: unusable frame ({d.get('frame_status', '?')}): no solve tried"
     if d["status"] != "solved":
-        return f"{name}: {d['status']} ({d['candidates_tried']} candidates, {d['solve_time_s'] * 1e3:.2f} ms)"
+        line = f"{name}: {d['status']} ({d['candidates_tried']} candidates, {d['solve_time_s'] * 1e3:.2f} ms)"
+        if "frame_status" in d:
+            line += (f"; frame {d['frame_status']}, {d['n_detections']} stars from the "
+                     f"{d.get('detection_attempt', 'primary')} detection")
+        return line
     s = d["sigma_cam_arcsec"]
     lines = [
         f"{name}: solved in {d['solve_time_s'] * 1e3:.2f} ms ({d['candidates_tried']} candidates)",

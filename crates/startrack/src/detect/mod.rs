@@ -41,7 +41,7 @@ pub mod window;
 
 use crate::error::{Error, Result};
 use background::Background;
-use centroid::{Centroid, CentroidOptions, NoiseModel, Stamp};
+use centroid::{Centroid, CentroidOptions, NoiseModel, check};
 use image::{AnyFrame, Frame, Pixel};
 use label::{Labeler, RegionStats, ScanOutcome};
 pub use reject::RejectReason;
@@ -58,6 +58,12 @@ pub const FLAG_EDGE: u32 = 1 << 2;
 pub const FLAG_BAD_PIXELS: u32 = 1 << 3;
 /// Star flag: the chosen estimator failed; a simpler one (IWC or ROI) gave the result.
 pub const FLAG_FALLBACK: u32 = 1 << 4;
+/// Star flag: pixels of the ROI far above the PSF model (hot pixel, cosmic-ray hit, neighbour) were masked
+/// and the star measured again ([`centroid::check`]).
+pub const FLAG_REPAIRED: u32 = 1 << 5;
+/// Star flag: the stamp still disagrees with the PSF model after the repairs (an outlier remains): treat the
+/// position with suspicion (its sigma is inflated by the chi-square).
+pub const FLAG_UNRELIABLE: u32 = 1 << 6;
 
 /// Detection settings. [`Default`] gives the values documented on each field.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,7 +110,17 @@ pub struct DetectConfig {
     /// Smallest measured signal-to-noise ratio ([`Star::snr`]) of a star (default 5): single-pixel noise
     /// crossings of a 5-sigma threshold measure SNR 1-4 over the ROI, a real star at the threshold about 8.
     pub min_snr: f64,
+    /// Outlier threshold of the PSF-model check, in noise sigmas (default 5): ROI pixels more improbable than
+    /// this and clearly above the model are masked and the star measured again (`FLAG_REPAIRED`). `None`
+    /// disables the repair (the chi-square inflation of the sigma stays).
+    pub outlier_k_sigma: Option<f64>,
+    /// Systematics floor added in quadrature to every reported centroid sigma, pixels (default
+    /// [`DEFAULT_SIGMA_FLOOR_PX`]; calibrated on simulated frames, see `docs/detection.md`).
+    pub sigma_floor_px: f64,
 }
+
+/// Default [`DetectConfig::sigma_floor_px`], pixels.
+pub const DEFAULT_SIGMA_FLOOR_PX: f64 = 0.0;
 
 impl Default for DetectConfig {
     fn default() -> Self {
@@ -128,6 +144,8 @@ impl Default for DetectConfig {
             min_separation_px: 3.0,
             max_psf_sigma_px: Some(2.5),
             min_snr: 5.0,
+            outlier_k_sigma: Some(5.0),
+            sigma_floor_px: DEFAULT_SIGMA_FLOOR_PX,
         }
     }
 }
@@ -181,6 +199,10 @@ impl DetectConfig {
         }
         if !(self.elongation_max.is_finite() && self.elongation_max >= 1.0) {
             return Err(Error::invalid("elongation_max", self.elongation_max, "finite and >= 1"));
+        }
+        opt_positive("outlier_k_sigma", self.outlier_k_sigma)?;
+        if !(self.sigma_floor_px.is_finite() && self.sigma_floor_px >= 0.0) {
+            return Err(Error::invalid("sigma_floor_px", self.sigma_floor_px, "finite and >= 0"));
         }
         if !(self.min_separation_px.is_finite() && self.min_separation_px >= 0.0) {
             return Err(Error::invalid("min_separation_px", self.min_separation_px, "finite and >= 0"));
@@ -495,7 +517,10 @@ impl Detector {
             let roi = Roi::centred(i, j, cfg.roi_px, 0, 0, w, h);
             let sig_here = if local_sigma { self.sigma_here(&r, floor) } else { sigma };
             let noise = NoiseModel { background_dn: self.bg.at(i, j), sigma_dn: sig_here, ..noise_base };
-            let Some((c, edge, noise)) = self.measure_roi(frame, roi, &noise) else {
+            // Saturated stars are not repaired: their flat tops are not the model, and the estimator's symmetric
+            // clipping of them is better than masking their wings (their sigma is inflated by the chi-square).
+            let k_out = cfg.outlier_k_sigma.filter(|_| r.n_sat == 0);
+            let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, k_out) else {
                 push_rejected(out, &r, RejectReason::CentroidFailed, max_listed);
                 continue;
             };
@@ -519,6 +544,12 @@ impl Detector {
             }
             if edge {
                 flags |= FLAG_EDGE;
+            }
+            if q.n_masked > 0 {
+                flags |= FLAG_REPAIRED;
+            }
+            if q.unreliable {
+                flags |= FLAG_UNRELIABLE;
             }
             let star = make_star(&c, &noise, r.peak_dn, r.npix, elong, flags);
             if !(star.snr >= cfg.min_snr) {
@@ -578,8 +609,10 @@ impl Detector {
         &mut self,
         frame: &Frame<'_, P>,
         roi: Roi,
+        peak: (usize, usize),
         noise: &NoiseModel,
-    ) -> Option<(Centroid, bool, NoiseModel)> {
+        k_out: Option<f64>,
+    ) -> Option<(Centroid, bool, NoiseModel, check::Quality)> {
         if roi.w < 3 || roi.h < 3 {
             return None;
         }
@@ -599,14 +632,33 @@ impl Detector {
                 noise.background_dn = background::robust_median_sigma(&mut self.window_border, 0.0).0;
             }
         }
-        let st =
-            Stamp { values: &self.stamp[..roi.w * roi.h], w: roi.w, h: roi.h, x0: roi.x0 as f64, y0: roi.y0 as f64 };
-        let mut c = centroid::measure(&st, &noise, &self.cfg.centroid)?;
+        let protect = (peak.0.checked_sub(roi.x0).filter(|&a| a < roi.w))
+            .zip(peak.1.checked_sub(roi.y0).filter(|&b| b < roi.h))
+            .map(|(a, b)| b * roi.w + a);
+        let (mut c, q) = check::measure_checked(
+            &mut self.stamp,
+            roi.w,
+            roi.h,
+            roi.x0 as f64,
+            roi.y0 as f64,
+            &noise,
+            &self.cfg.centroid,
+            protect,
+            k_out,
+        )?;
         c.n_bad = nbad;
         if !(c.flux_dn > 0.0 && c.x_px.is_finite() && c.y_px.is_finite()) {
             return None;
         }
-        Some((c, roi.shifted, noise))
+        c.sigma_x_px = check::honest_sigma(c.sigma_x_px, q.chi2_pos, self.cfg.sigma_floor_px);
+        c.sigma_y_px = check::honest_sigma(c.sigma_y_px, q.chi2_pos, self.cfg.sigma_floor_px);
+        if q.unreliable {
+            // The stamp is not one star: its position is known to about the PSF width, not better.
+            let s = if c.psf_sigma_px.is_finite() { c.psf_sigma_px.max(1.0) } else { 1.0 };
+            c.sigma_x_px = c.sigma_x_px.max(s);
+            c.sigma_y_px = c.sigma_y_px.max(s);
+        }
+        Some((c, roi.shifted, noise, q))
     }
 }
 

@@ -13,6 +13,7 @@
 //! A [`Stamp`] is a borrowed `w x h` block of pixel values (DN, non-finite values allowed and skipped) with the
 //! frame coordinates of its top-left corner, so estimators know nothing about frames or pixel types.
 
+pub mod check;
 pub mod crlb;
 pub mod gauss_fit;
 pub mod iwc;

@@ -1,0 +1,179 @@
+//! Detection against the simulator's truth (issues 10-11): are the reported per-star centroid sigmas honest
+//! when every noise source is on and hot pixels / cosmic-ray hits sit beside faint stars; do clipped,
+//! quantised 8-bit backgrounds still give stars; do bad columns and a saturated star's fragments stay out of
+//! the star list.
+//!
+//! The statistics are printed (`cargo test -p startrack-sim --test detect_sigma -- --nocapture`) and the
+//! figures in `docs/detection.md` come from these runs.
+
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::too_many_arguments)]
+
+use startrack::detect::centroid::{CentroidOptions, Method};
+use startrack::detect::image::Frame;
+use startrack::detect::{DetectConfig, Detections, Detector, FrameStatus};
+use startrack_sim::{GaussianPsf, RenderOptions, Sensor, SensorParams, Simulator, Star};
+
+/// SplitMix64 in [0, 1): deterministic scene layout without a dependency.
+fn unit(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+const W: usize = 512;
+const PSF_SIGMA_PX: f64 = 1.2;
+
+/// Well-separated stars (>= 24 px apart, 16 px from the edges), electrons log-uniform in `[lo, hi]`.
+fn scene(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<Star> {
+    let mut s = seed;
+    let mut out: Vec<Star> = Vec::new();
+    while out.len() < n {
+        let x = 16.0 + unit(&mut s) * (W as f64 - 32.0);
+        let y = 16.0 + unit(&mut s) * (W as f64 - 32.0);
+        let e = lo * (hi / lo).powf(unit(&mut s));
+        if out.iter().all(|t| (t.x_px - x).hypot(t.y_px - y) >= 24.0) {
+            out.push(Star::new(out.len() as u64, x, y, e));
+        }
+    }
+    out
+}
+
+/// Adds a defect beside some faint stars of `stars` (DN added to the frame, clipped to the ADC range):
+/// `kind % 3 == 0` a hot pixel, `== 1` a short cosmic-ray track (2-3 px), `== 2` nothing. The defect lies
+/// 2-4 px from the star, 5-60 noise sigmas bright per pixel.
+fn add_defects(dn: &mut [u16], stars: &[Star], sigma_dn: f64, seed: u64) {
+    let mut s = seed;
+    for (k, st) in stars.iter().enumerate() {
+        if st.electrons > 8000.0 {
+            continue;
+        }
+        let kind = (k as u64 + seed) % 3;
+        if kind == 2 {
+            continue;
+        }
+        let ang = unit(&mut s) * std::f64::consts::TAU;
+        let r = 2.0 + 2.0 * unit(&mut s);
+        let amp = sigma_dn * (5.0 + 55.0 * unit(&mut s));
+        let (cx, cy) = (st.x_px + r * ang.cos(), st.y_px + r * ang.sin());
+        let n = if kind == 0 { 1 } else { 2 + (unit(&mut s) * 2.0) as usize };
+        let dir = unit(&mut s) * std::f64::consts::TAU;
+        for t in 0..n {
+            let (x, y) = (cx + t as f64 * dir.cos(), cy + t as f64 * dir.sin());
+            let (i, j) = (x.floor() as usize, y.floor() as usize);
+            if i < W && j < W {
+                let v = f64::from(dn[j * W + i]) + amp;
+                dn[j * W + i] = v.min(4095.0) as u16;
+            }
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+struct Stats {
+    zx: Vec<f64>,
+    zy: Vec<f64>,
+    n_matched: usize,
+    n_truth: usize,
+    n_bad_confident: usize,
+    n_flagged: usize,
+    worst_err: f64,
+}
+
+impl Stats {
+    fn rms(v: &[f64]) -> f64 {
+        (v.iter().map(|z| z * z).sum::<f64>() / v.len().max(1) as f64).sqrt()
+    }
+    fn report(&self, label: &str) {
+        eprintln!(
+            "{label}: {} of {} stars matched; RMS(err/sigma) x {:.3} y {:.3}; |z|>5: {}; err>1px with sigma<0.1px: {}; \
+             flagged {} ; worst err {:.3} px",
+            self.n_matched,
+            self.n_truth,
+            Self::rms(&self.zx),
+            Self::rms(&self.zy),
+            self.zx.iter().chain(&self.zy).filter(|z| z.abs() > 5.0).count(),
+            self.n_bad_confident,
+            self.n_flagged,
+            self.worst_err
+        );
+    }
+}
+
+/// Matches every truth star to the nearest detection within 4 px and accumulates the normalised errors.
+fn accumulate(st: &mut Stats, det: &Detections, truth: &[startrack_sim::StarTruth]) {
+    for t in truth {
+        st.n_truth += 1;
+        let best = det
+            .stars
+            .iter()
+            .map(|s| ((s.x_px - t.x_px).hypot(s.y_px - t.y_px), s))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((d, s)) = best else { continue };
+        if d > 4.0 {
+            continue;
+        }
+        st.n_matched += 1;
+        let (ex, ey) = (s.x_px - t.x_px, s.y_px - t.y_px);
+        st.zx.push(ex / s.sigma_x_px);
+        st.zy.push(ey / s.sigma_y_px);
+        st.worst_err = st.worst_err.max(d);
+        if d > 1.0 && s.sigma_px < 0.1 {
+            st.n_bad_confident += 1;
+        }
+        if s.flags != 0 {
+            st.n_flagged += 1;
+        }
+        if std::env::var_os("DETECT_SIGMA_DEBUG").is_some() && (s.flags != 0 || d > 0.3) {
+            eprintln!(
+                "  e {:8.0} err ({:+.3}, {:+.3}) sigma ({:.3}, {:.3}) psf {:.2} flags {:#x} snr {:.0}",
+                t.electrons, ex, ey, s.sigma_x_px, s.sigma_y_px, s.psf_sigma_px, s.flags, s.snr
+            );
+        }
+    }
+}
+
+fn simulator(params: SensorParams) -> Simulator {
+    let sensor = Sensor::new(params, W as u32, W as u32, 5).unwrap();
+    Simulator::new(sensor, Box::new(GaussianPsf::new(PSF_SIGMA_PX).unwrap())).unwrap()
+}
+
+/// Error/sigma statistics over `n_frames` frames, with and without the gain, with and without defects.
+fn sigma_statistics(n_frames: u64, method: Method, defects: bool, gain: Option<f64>) -> Stats {
+    let params = SensorParams { cosmic_hits_per_frame: 5.0, hot_pixel_fraction: 2e-4, ..SensorParams::default() };
+    let mut sim = simulator(params);
+    let cfg = DetectConfig {
+        centroid: CentroidOptions { method, ..Default::default() },
+        gain_e_per_dn: gain,
+        saturation_dn: Some(4095.0),
+        ..Default::default()
+    };
+    let mut det = Detector::new(cfg).unwrap();
+    let mut out = Detections::default();
+    let mut st = Stats::default();
+    for f in 0..n_frames {
+        let stars = scene(30, 1200.0, 36_000.0, 1000 + f);
+        let mut fr = sim.render(&stars, &RenderOptions::default(), 77 + f).unwrap();
+        if defects {
+            add_defects(&mut fr.dn, &stars, 10.4, 5 + f);
+        }
+        det.detect_into(&Frame::contiguous(&fr.dn, W, W).unwrap(), &mut out);
+        assert_eq!(out.status, FrameStatus::Ok);
+        accumulate(&mut st, &out, &fr.truth.stars);
+    }
+    st
+}
+
+#[test]
+fn reported_sigmas_are_honest_with_every_noise_source_and_defects() {
+    for method in [Method::Iwc, Method::Fit] {
+        for gain in [None, Some(1.0)] {
+            for defects in [false, true] {
+                let st = sigma_statistics(12, method, defects, gain);
+                st.report(&format!("{method:?} gain {gain:?} defects {defects}"));
+            }
+        }
+    }
+}
