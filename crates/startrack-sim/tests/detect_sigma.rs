@@ -75,6 +75,8 @@ fn add_defects(dn: &mut [u16], stars: &[Star], sigma_dn: f64, seed: u64) {
 struct Stats {
     zx: Vec<f64>,
     zy: Vec<f64>,
+    /// `(electrons, zx, zy)` per matched star.
+    per_star: Vec<(f64, f64, f64)>,
     n_matched: usize,
     n_truth: usize,
     n_bad_confident: usize,
@@ -99,6 +101,15 @@ impl Stats {
             self.n_flagged,
             self.worst_err
         );
+        for (lo, hi) in [(0.0, 3000.0), (3000.0, 10_000.0), (10_000.0, 1e12)] {
+            let z: Vec<f64> = self
+                .per_star
+                .iter()
+                .filter(|p| p.0 >= lo && p.0 < hi)
+                .flat_map(|p| [p.1, p.2])
+                .collect();
+            eprintln!("    {lo:>6.0}-{hi:<6.0} e-: {} values, RMS(err/sigma) {:.3}", z.len(), Self::rms(&z));
+        }
     }
 }
 
@@ -119,6 +130,7 @@ fn accumulate(st: &mut Stats, det: &Detections, truth: &[startrack_sim::StarTrut
         let (ex, ey) = (s.x_px - t.x_px, s.y_px - t.y_px);
         st.zx.push(ex / s.sigma_x_px);
         st.zy.push(ey / s.sigma_y_px);
+        st.per_star.push((t.electrons, ex / s.sigma_x_px, ey / s.sigma_y_px));
         st.worst_err = st.worst_err.max(d);
         if d > 1.0 && s.sigma_px < 0.1 {
             st.n_bad_confident += 1;
@@ -172,7 +184,15 @@ fn reported_sigmas_are_honest_with_every_noise_source_and_defects() {
         for gain in [None, Some(1.0)] {
             for defects in [false, true] {
                 let st = sigma_statistics(12, method, defects, gain);
-                st.report(&format!("{method:?} gain {gain:?} defects {defects}"));
+                let label = format!("{method:?} gain {gain:?} defects {defects}");
+                st.report(&label);
+                // Most stars are found (a defect on a faint star's peak can hide it: rejected as a hot pixel).
+                assert!(st.n_matched * 100 >= st.n_truth * 90, "{label}: {} of {}", st.n_matched, st.n_truth);
+                for (axis, z) in [("x", &st.zx), ("y", &st.zy)] {
+                    let rms = Stats::rms(z);
+                    assert!((0.8..=1.25).contains(&rms), "{label}: RMS(err/sigma) {axis} = {rms:.3}");
+                }
+                assert_eq!(st.n_bad_confident, 0, "{label}: stars off by > 1 px with sigma < 0.1 px");
             }
         }
     }

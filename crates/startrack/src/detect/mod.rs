@@ -120,7 +120,7 @@ pub struct DetectConfig {
 }
 
 /// Default [`DetectConfig::sigma_floor_px`], pixels.
-pub const DEFAULT_SIGMA_FLOOR_PX: f64 = 0.0;
+pub const DEFAULT_SIGMA_FLOOR_PX: f64 = 0.005;
 
 impl Default for DetectConfig {
     fn default() -> Self {

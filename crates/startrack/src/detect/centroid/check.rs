@@ -98,7 +98,7 @@ pub fn compare(stamp: &Stamp<'_>, noise: &NoiseModel, c: &Centroid, protect: Opt
     }
     let flux = (num / den).max(0.0);
     let (mut chi2, mut worst, mut worst_z) = (0.0f64, None, 0.0f64);
-    let (mut q_sum, mut qz_sum) = (0.0f64, 0.0f64);
+    let (mut q_sum, mut qz_sum, mut q2_sum) = (0.0f64, 0.0f64, 0.0f64);
     for j in 0..h {
         for i in 0..w {
             let v = stamp.v(i, j);
@@ -113,6 +113,7 @@ pub fn compare(stamp: &Stamp<'_>, noise: &NoiseModel, c: &Centroid, protect: Opt
             let (gx, gy) = (dx[i] * fy[j], fx[i] * dy[j]);
             let q = (gx * gx + gy * gy) / var;
             q_sum += q;
+            q2_sum += q * q;
             qz_sum += q * z * z;
             let idx = j * w + i;
             if z > k && r > CLEARLY_ABOVE * excess && z > worst_z && protect != Some(idx) {
@@ -121,7 +122,10 @@ pub fn compare(stamp: &Stamp<'_>, noise: &NoiseModel, c: &Centroid, protect: Opt
             }
         }
     }
-    let chi2_pos = if q_sum > 0.0 { qz_sum / q_sum } else { f64::NAN };
+    // The fitted position takes up part of the residuals exactly where the weights are largest: correct the
+    // weighted mean for the two position parameters over the effective number of pixels.
+    let n_eff = if q2_sum > 0.0 { q_sum * q_sum / q2_sum } else { 0.0 };
+    let chi2_pos = if q_sum > 0.0 && n_eff > 4.0 { qz_sum / q_sum * n_eff / (n_eff - 2.0) } else { f64::NAN };
     ModelCheck { chi2_red: chi2 / (n - 4) as f64, worst, worst_z, chi2_pos }
 }
 
