@@ -197,3 +197,88 @@ fn reported_sigmas_are_honest_with_every_noise_source_and_defects() {
         }
     }
 }
+
+/// A dark-subtracted 8-bit frame: `mean_dn + N(0, noise_dn)` background plus stars (pixel-integrated
+/// Gaussians from the simulator with an ideal sensor, gain 1 e-/DN, photon noise on), rounded to integers and
+/// clipped at 0 and 255.
+fn clipped_u8_frame(mean_dn: f64, noise_dn: f64, seed: u64) -> (Vec<u8>, Vec<startrack_sim::StarTruth>) {
+    let params = SensorParams { adc_bits: 16, ..SensorParams::ideal() };
+    let mut sim = simulator(params);
+    let stars = scene(25, 150.0, 2000.0, 300 + seed);
+    let fr = sim.render(&stars, &RenderOptions::default(), 900 + seed).unwrap();
+    let mut s = seed.wrapping_mul(7919) + 1;
+    let img = fr
+        .dn
+        .iter()
+        .map(|&v| {
+            // Box-Muller normal from the SplitMix stream.
+            let (u1, u2) = (unit(&mut s).max(1e-300), unit(&mut s));
+            let n = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            (f64::from(v) + mean_dn + noise_dn * n).round().clamp(0.0, 255.0) as u8
+        })
+        .collect();
+    (img, fr.truth.stars)
+}
+
+#[test]
+fn clipped_quantised_eight_bit_background_yields_stars() {
+    for mean_dn in [0.0, 0.3, 0.6, 1.0] {
+        for seed in 0..3u64 {
+            let (img, truth) = clipped_u8_frame(mean_dn, 0.8, seed);
+            let frame = Frame::contiguous(&img, W, W).unwrap();
+            let n_ge4 = img.iter().filter(|&&v| v >= 4).count() as f64 / img.len() as f64;
+            let mut old = Detector::new(DetectConfig { threshold_retries: 0, ..Default::default() }).unwrap();
+            let d0 = old.detect(&frame);
+            let mut det = Detector::new(DetectConfig::default()).unwrap();
+            let d = det.detect(&frame);
+            let found =
+                truth.iter().filter(|t| d.stars.iter().any(|s| (s.x_px - t.x_px).hypot(s.y_px - t.y_px) < 1.0)).count();
+            let false_pos = d
+                .stars
+                .iter()
+                .filter(|s| truth.iter().all(|t| (s.x_px - t.x_px).hypot(s.y_px - t.y_px) >= 1.5))
+                .count();
+            eprintln!(
+                "mean {mean_dn} seed {seed}: {:.2} % of pixels >= 4 DN; without retry: {} (sigma {:.3}, threshold {:.2}); \
+                 now {} k {:.2} sigma {:.3} threshold {:.2}, {found}/{} stars found, {false_pos} false",
+                100.0 * n_ge4,
+                d0.status.name(),
+                d0.sigma_dn,
+                d0.threshold_dn,
+                d.status.name(),
+                d.k_sigma_used,
+                d.sigma_dn,
+                d.threshold_dn,
+                truth.len()
+            );
+            assert_eq!(d.status, FrameStatus::Ok);
+            assert!((0.7..1.0).contains(&d.sigma_dn), "noise estimate {} (truth 0.8 DN + rounding)", d.sigma_dn);
+            assert!(found >= 23 && false_pos <= 3, "{found} found, {false_pos} false");
+        }
+    }
+}
+
+#[test]
+fn a_threshold_that_trips_the_crossing_cap_is_raised_instead_of_giving_up() {
+    // Dark frame noise given as 0.78 DN (threshold 3.9 DN), but 6 % of the pixels sit at 4 DN (a heavier
+    // tail than the dark frame said): the 5-sigma scan trips the 5 % cap; the retry at 7.5 sigma does not.
+    let (mut img, truth) = clipped_u8_frame(0.3, 0.8, 7);
+    let mut s = 99u64;
+    for v in img.iter_mut() {
+        if *v < 4 && unit(&mut s) < 0.06 {
+            *v = 4;
+        }
+    }
+    let frame = Frame::contiguous(&img, W, W).unwrap();
+    let base = DetectConfig { sigma_dn: Some(0.78), background_dn: Some(0.0), ..Default::default() };
+    let d0 = Detector::new(DetectConfig { threshold_retries: 0, ..base }).unwrap().detect(&frame);
+    assert_eq!(d0.status, FrameStatus::TooManyCrossings);
+    let d = Detector::new(base).unwrap().detect(&frame);
+    let found =
+        truth.iter().filter(|t| d.stars.iter().any(|s| (s.x_px - t.x_px).hypot(s.y_px - t.y_px) < 1.0)).count();
+    eprintln!("retry: {} after {} retries, k {:.2}, {found}/{} found", d.status.name(), d.threshold_retries, d.k_sigma_used, truth.len());
+    assert_eq!(d.status, FrameStatus::Ok);
+    assert_eq!(d.threshold_retries, 1);
+    assert!((d.k_sigma_used - 7.5).abs() < 1e-12);
+    assert!(found >= 20, "{found}");
+}

@@ -89,6 +89,85 @@ pub(crate) fn robust_median_sigma(buf: &mut [f64], quantum: f64) -> (f64, f64) {
     (median, sigma)
 }
 
+/// Below this robust sigma (DN) an integer frame's noise is taken from its upper tail ([`tail_sigma`]).
+const QUANTISED_SIGMA_DN: f64 = 2.0;
+/// Highest integer level above the median the tail fit looks at.
+const TAIL_LEVELS: usize = 10;
+/// Smallest tail fraction used by the fit (rarer levels are mostly stars and defects on a crowded frame).
+const TAIL_MIN_FRACTION: f64 = 0.02;
+
+/// Noise of a quantised (and possibly clipped) integer background from the upper tail of the sample: for
+/// levels `k = 1, 2, ...` above the median `m`, the fraction `p_k` of samples `>= m + k` of a Gaussian of
+/// centre `mu` and width `sigma`, rounded to integers, is `Q((m + k - 1/2 - mu) / sigma)`, so
+/// `k - 1/2 = (mu - m) + sigma Q^-1(p_k)`: a straight line whose slope is `sigma`, fitted by least squares over
+/// the levels with `0.02 <= p_k < 0.5` (rarer levels hold stars). The lower half is never used, so clipping at 0 does not bias it, and
+/// the quantisation step is in the model. Tails heavier than Gaussian (hot pixels, residual dark) raise the
+/// slope, which is what keeps the threshold above them. `None` with fewer than two usable levels.
+fn tail_sigma<P: Pixel>(frame: &Frame<'_, P>, median: f64, step: usize, off: usize) -> Option<f64> {
+    let (w, h) = (frame.width(), frame.height());
+    let mut counts = [0usize; TAIL_LEVELS + 1];
+    let mut n = 0usize;
+    let mut j = off.min(h - 1);
+    while j < h {
+        let row = frame.row(j);
+        let mut i = off.min(w - 1);
+        while i < w {
+            let v = row[i].to_f64();
+            if v.is_finite() {
+                n += 1;
+                let d = v - median;
+                if d >= 1.0 {
+                    let k = (d.floor() as usize).min(TAIL_LEVELS);
+                    counts[k] += 1;
+                }
+            }
+            i += step;
+        }
+        j += step;
+    }
+    if n == 0 {
+        return None;
+    }
+    // counts[k] -> number at or above level k.
+    for k in (1..TAIL_LEVELS).rev() {
+        counts[k] += counts[k + 1];
+    }
+    let (mut sz, mut sy, mut szz, mut szy, mut m) = (0.0, 0.0, 0.0, 0.0, 0usize);
+    for k in 1..TAIL_LEVELS {
+        let p = counts[k] as f64 / n as f64;
+        if !(TAIL_MIN_FRACTION..0.5).contains(&p) {
+            continue;
+        }
+        let z = upper_quantile(p);
+        let y = k as f64 - 0.5;
+        sz += z;
+        sy += y;
+        szz += z * z;
+        szy += z * y;
+        m += 1;
+    }
+    if m < 2 {
+        return None;
+    }
+    let mf = m as f64;
+    let den = szz - sz * sz / mf;
+    if !(den > 1e-12) {
+        return None;
+    }
+    let slope = (szy - sz * sy / mf) / den;
+    (slope.is_finite() && slope > 0.0).then_some(slope)
+}
+
+/// `z` with `P(Z > z) = p` for a standard normal `Z`, `p` in (0, 1), by bisection (60 steps).
+fn upper_quantile(p: f64) -> f64 {
+    let (mut lo, mut hi) = (-10.0f64, 10.0f64);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if 1.0 - super::psf::normal_cdf(mid) > p { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
 /// Median by selection (reorders `buf`); `buf` must be non-empty.
 fn median_in_place(buf: &mut [f64]) -> f64 {
     let n = buf.len();
@@ -195,6 +274,11 @@ impl Background {
         }
         let quantum = if P::IS_INTEGER { 1.0 } else { 0.0 };
         let (median, mut sigma) = robust_median_sigma(&mut self.samples, quantum);
+        if P::IS_INTEGER && !self.local && sigma > 0.0 && sigma < QUANTISED_SIGMA_DN {
+            if let Some(s) = tail_sigma(frame, median, step, off) {
+                sigma = s;
+            }
+        }
         if self.local {
             sigma = self.sigma_level_dn;
         }

@@ -117,7 +117,13 @@ pub struct DetectConfig {
     /// Systematics floor added in quadrature to every reported centroid sigma, pixels (default
     /// [`DEFAULT_SIGMA_FLOOR_PX`]; calibrated on simulated frames, see `docs/detection.md`).
     pub sigma_floor_px: f64,
+    /// Times the threshold is raised (`k_sigma` x1.5 each time) when a scan trips the crossing cap, before
+    /// the frame is given up as `TooManyCrossings` (default 3: up to 3.4 `k_sigma`).
+    pub threshold_retries: usize,
 }
+
+/// Factor applied to `k_sigma` at each threshold retry ([`DetectConfig::threshold_retries`]).
+pub const THRESHOLD_RETRY_FACTOR: f64 = 1.5;
 
 /// Default [`DetectConfig::sigma_floor_px`], pixels.
 pub const DEFAULT_SIGMA_FLOOR_PX: f64 = 0.005;
@@ -146,6 +152,7 @@ impl Default for DetectConfig {
             min_snr: 5.0,
             outlier_k_sigma: Some(5.0),
             sigma_floor_px: DEFAULT_SIGMA_FLOOR_PX,
+            threshold_retries: 3,
         }
     }
 }
@@ -201,6 +208,9 @@ impl DetectConfig {
             return Err(Error::invalid("elongation_max", self.elongation_max, "finite and >= 1"));
         }
         opt_positive("outlier_k_sigma", self.outlier_k_sigma)?;
+        if self.threshold_retries > 16 {
+            return Err(Error::invalid("threshold_retries", self.threshold_retries, "0..=16"));
+        }
         if !(self.sigma_floor_px.is_finite() && self.sigma_floor_px >= 0.0) {
             return Err(Error::invalid("sigma_floor_px", self.sigma_floor_px, "finite and >= 0"));
         }
@@ -316,8 +326,12 @@ pub struct Detections {
     /// Noise used for the threshold, DN (given, or estimated and floored; in local mode the median of the
     /// noise map, which then sets the threshold pixel by pixel).
     pub sigma_dn: f64,
-    /// Threshold `background + k sigma`, DN (at the median background in local mode).
+    /// Threshold `background + k sigma`, DN (at the median background in local mode), with the `k` used.
     pub threshold_dn: f64,
+    /// The `k` of the threshold used: `k_sigma`, or higher after [`Detections::threshold_retries`] retries.
+    pub k_sigma_used: f64,
+    /// How many times the threshold was raised because a scan tripped the crossing cap.
+    pub threshold_retries: usize,
     /// True when a local background map was used.
     pub local_background: bool,
     /// Number of threshold regions (before rejection).
@@ -341,6 +355,8 @@ impl Detections {
         self.background_dn = f64::NAN;
         self.sigma_dn = f64::NAN;
         self.threshold_dn = f64::NAN;
+        self.k_sigma_used = f64::NAN;
+        self.threshold_retries = 0;
         self.local_background = false;
         self.n_regions = 0;
         self.n_crossing_px = 0;
@@ -446,6 +462,7 @@ impl Detector {
         out.background_dn = level;
         out.sigma_dn = sigma;
         out.threshold_dn = level + cfg.k_sigma * sigma;
+        out.k_sigma_used = cfg.k_sigma;
         if stats.nonfinite_fraction > 0.5 {
             out.status = FrameStatus::NonFinite;
             return;
@@ -455,15 +472,28 @@ impl Detector {
             return;
         }
         // 2. Threshold and grouping.
-        let scan = self.labeler.scan(frame, &mut self.bg, cfg.k_sigma, sigma, local_sigma, floor, sat, cfg.max_runs);
-        out.n_crossing_px = self.labeler.crossing_px();
-        out.n_regions = self.labeler.regions().len();
-        let too_many = scan == ScanOutcome::TooManyRuns
-            || (out.n_crossing_px as f64)
-                > (cfg.max_crossing_fraction * (w as f64) * (h as f64)).max(cfg.max_region_px as f64);
-        if too_many {
-            out.status = FrameStatus::TooManyCrossings;
-            return;
+        // A scan that trips the crossing cap is repeated at a higher threshold (a bounded number of times):
+        // a noise estimate that is a little low (clipped, quantised or non-Gaussian background) must not
+        // discard the frame.
+        let mut k = cfg.k_sigma;
+        loop {
+            let scan = self.labeler.scan(frame, &mut self.bg, k, sigma, local_sigma, floor, sat, cfg.max_runs);
+            out.n_crossing_px = self.labeler.crossing_px();
+            out.n_regions = self.labeler.regions().len();
+            let too_many = scan == ScanOutcome::TooManyRuns
+                || (out.n_crossing_px as f64)
+                    > (cfg.max_crossing_fraction * (w as f64) * (h as f64)).max(cfg.max_region_px as f64);
+            if !too_many {
+                break;
+            }
+            if out.threshold_retries == cfg.threshold_retries {
+                out.status = FrameStatus::TooManyCrossings;
+                return;
+            }
+            out.threshold_retries += 1;
+            k *= THRESHOLD_RETRY_FACTOR;
+            out.k_sigma_used = k;
+            out.threshold_dn = level + k * sigma;
         }
         // 3. Rejection and ordering.
         let max_listed = 4 * cfg.max_stars + 64;
