@@ -10,7 +10,7 @@
 
 use startrack::detect::centroid::{CentroidOptions, Method};
 use startrack::detect::image::Frame;
-use startrack::detect::{DetectConfig, Detections, Detector, FrameStatus};
+use startrack::detect::{DetectConfig, Detections, Detector, FrameStatus, RejectReason};
 use startrack_sim::{GaussianPsf, RenderOptions, Sensor, SensorParams, Simulator, Star};
 
 /// SplitMix64 in [0, 1): deterministic scene layout without a dependency.
@@ -281,4 +281,55 @@ fn a_threshold_that_trips_the_crossing_cap_is_raised_instead_of_giving_up() {
     assert_eq!(d.threshold_retries, 1);
     assert!((d.k_sigma_used - 7.5).abs() < 1e-12);
     assert!(found >= 20, "{found}");
+}
+
+#[test]
+fn bad_columns_and_a_saturated_stars_fragments_stay_out_of_the_star_list() {
+    let mut sim = simulator(SensorParams::default());
+    let mut stars = scene(20, 3000.0, 30_000.0, 4242);
+    // Keep the defect columns and the bright star's surroundings clear of the field stars.
+    stars.retain(|s| [100.0, 300.0, 400.0].iter().all(|c| (s.x_px - c).abs() > 12.0) && (s.x_px - 250.0).hypot(s.y_px - 250.0) > 40.0);
+    let n_field = stars.len();
+    stars.push(Star::new(999, 250.3, 250.6, 5e6)); // saturates a wide core (full well 20 000 e-, 12-bit)
+    let mut fr = sim.render(&stars, &RenderOptions::default(), 5150).unwrap();
+    let mut s = 31u64;
+    for j in 0..W {
+        // Column 100: +3 sigma level; column 300: 4x the noise; column 400: bright (+60 sigma).
+        let p = &mut fr.dn[j * W + 100];
+        *p = (f64::from(*p) + 31.0) as u16;
+        let p = &mut fr.dn[j * W + 300];
+        let n = (-2.0 * unit(&mut s).max(1e-300).ln()).sqrt() * (std::f64::consts::TAU * unit(&mut s)).cos();
+        *p = (f64::from(*p) + 40.0 * n).clamp(0.0, 4095.0) as u16;
+        let p = &mut fr.dn[j * W + 400];
+        *p = (f64::from(*p) + 620.0).min(4095.0) as u16;
+    }
+    let cfg = DetectConfig { saturation_dn: Some(4095.0), ..Default::default() };
+    let frame = Frame::contiguous(&fr.dn, W, W).unwrap();
+    let off = Detector::new(DetectConfig { bad_line_min_candidates: None, ..cfg }).unwrap().detect(&frame);
+    eprintln!(
+        "without the bad-line test: {} stars, {} on the bad columns",
+        off.stars.len(),
+        off.stars.iter().filter(|s| [100.0, 300.0, 400.0].iter().any(|c| (s.x_px - c - 0.5).abs() < 2.0)).count()
+    );
+    let d = Detector::new(cfg).unwrap().detect(&frame);
+    let on_bad_column = d.stars.iter().filter(|s| [100.0, 300.0, 400.0].iter().any(|c| (s.x_px - c - 0.5).abs() < 2.0)).count();
+    let near_bright = d.stars.iter().filter(|s| (s.x_px - 250.3).hypot(s.y_px - 250.6) < 40.0).count();
+    let found = fr.truth.stars[..n_field]
+        .iter()
+        .filter(|t| d.stars.iter().any(|s| (s.x_px - t.x_px).hypot(s.y_px - t.y_px) < 1.0))
+        .count();
+    let counts: Vec<(&str, u32)> = RejectReason::ALL
+        .iter()
+        .map(|r| (r.name(), d.rejected_counts[r.code() as usize]))
+        .filter(|c| c.1 > 0)
+        .collect();
+    eprintln!(
+        "bad columns: {} stars, {on_bad_column} on the bad columns, {near_bright} within 40 px of the saturated star, \
+         {found}/{n_field} field stars found; rejected {counts:?}",
+        d.stars.len()
+    );
+    assert_eq!(on_bad_column, 0);
+    assert_eq!(near_bright, 1, "the saturated star once, no fragments");
+    assert!(found + 1 >= n_field, "{found} of {n_field}");
+    assert!(d.rejected_counts[RejectReason::BadColumn.code() as usize] > 0);
 }

@@ -120,6 +120,10 @@ pub struct DetectConfig {
     /// Times the threshold is raised (`k_sigma` x1.5 each time) when a scan trips the crossing cap, before
     /// the frame is given up as `TooManyCrossings` (default 3: up to 3.4 `k_sigma`).
     pub threshold_retries: usize,
+    /// Candidates peaking on one column (row) that make it a bad column (row): all of them are rejected as
+    /// `BadColumn` (`BadRow`) (default 5; `None` disables). Also, a region longer than `4 roi_px` and more
+    /// elongated than `elongation_max` is always a `Streak` (a bright column, a satellite trail).
+    pub bad_line_min_candidates: Option<usize>,
 }
 
 /// Factor applied to `k_sigma` at each threshold retry ([`DetectConfig::threshold_retries`]).
@@ -153,6 +157,7 @@ impl Default for DetectConfig {
             outlier_k_sigma: Some(5.0),
             sigma_floor_px: DEFAULT_SIGMA_FLOOR_PX,
             threshold_retries: 3,
+            bad_line_min_candidates: Some(5),
         }
     }
 }
@@ -208,6 +213,11 @@ impl DetectConfig {
             return Err(Error::invalid("elongation_max", self.elongation_max, "finite and >= 1"));
         }
         opt_positive("outlier_k_sigma", self.outlier_k_sigma)?;
+        if let Some(m) = self.bad_line_min_candidates {
+            if m < 2 {
+                return Err(Error::invalid("bad_line_min_candidates", m, ">= 2"));
+            }
+        }
         if self.threshold_retries > 16 {
             return Err(Error::invalid("threshold_retries", self.threshold_retries, "0..=16"));
         }
@@ -320,7 +330,7 @@ pub struct Detections {
     /// Rejected candidates, brightest first (at most `4 max_stars + 64` kept; see `rejected_counts`).
     pub rejected: Vec<Rejected>,
     /// Number of rejected candidates per [`RejectReason::code`] (all of them, also those not listed).
-    pub rejected_counts: [u32; 9],
+    pub rejected_counts: [u32; RejectReason::COUNT],
     /// Background used, DN (the median of the local map in local mode).
     pub background_dn: f64,
     /// Noise used for the threshold, DN (given, or estimated and floored; in local mode the median of the
@@ -351,7 +361,7 @@ impl Detections {
         self.status = FrameStatus::Ok;
         self.stars.clear();
         self.rejected.clear();
-        self.rejected_counts = [0; 9];
+        self.rejected_counts = [0; RejectReason::COUNT];
         self.background_dn = f64::NAN;
         self.sigma_dn = f64::NAN;
         self.threshold_dn = f64::NAN;
@@ -383,6 +393,8 @@ pub struct Detector {
     kept: Vec<(u32, u32)>,
     stamp: Vec<f64>,
     window_border: Vec<f64>,
+    col_counts: Vec<u16>,
+    row_counts: Vec<u16>,
 }
 
 /// Noise floor applied to an estimated sigma: half a DN on integer frames (quantisation), a tiny relative
@@ -404,6 +416,8 @@ impl Detector {
             stamp: vec![0.0; centroid::MAX_STAMP_PX * centroid::MAX_STAMP_PX],
             // The border of the largest `Window::around` (1024 px) or ROI: windows never grow it.
             window_border: Vec::with_capacity(4 * 1024),
+            col_counts: Vec::new(),
+            row_counts: Vec::new(),
         })
     }
 
@@ -513,11 +527,35 @@ impl Detector {
         self.kept.clear();
         self.kept.reserve(n_measure);
         let sep2 = cfg.min_separation_px * cfg.min_separation_px;
+        // Candidates per column and row (bad columns and rows make many along them).
+        self.col_counts.clear();
+        self.col_counts.resize(w, 0);
+        self.row_counts.clear();
+        self.row_counts.resize(h, 0);
+        if cfg.bad_line_min_candidates.is_some() {
+            for r in self.labeler.regions() {
+                let (ci, rj) = (r.peak_i as usize, r.peak_j as usize);
+                self.col_counts[ci] = self.col_counts[ci].saturating_add(1);
+                self.row_counts[rj] = self.row_counts[rj].saturating_add(1);
+            }
+        }
+        let line_min = cfg.bad_line_min_candidates.map_or(usize::MAX, |m| m);
+        let streak_len = 4 * cfg.roi_px as u32;
         for c in 0..self.cands.len() {
             let idx = self.cands[c].idx;
             let r = self.labeler.regions()[idx as usize];
             let sig_here = if local_sigma { self.sigma_here(&r, floor) } else { sigma };
-            let reason = self.classify(frame, &r, sig_here, sharp_limit);
+            let reason = if self.col_counts[r.peak_i as usize] as usize >= line_min {
+                Some(RejectReason::BadColumn)
+            } else if self.row_counts[r.peak_j as usize] as usize >= line_min {
+                Some(RejectReason::BadRow)
+            } else if (r.i_max - r.i_min + 1).max(r.j_max - r.j_min + 1) > streak_len
+                && r.elongation() > cfg.elongation_max
+            {
+                Some(RejectReason::Streak)
+            } else {
+                self.classify(frame, &r, sig_here, sharp_limit)
+            };
             let reason = reason.or_else(|| {
                 let (pi, pj) = (r.peak_i as f64, r.peak_j as f64);
                 let near = self.kept.iter().any(|&(ki, _)| {

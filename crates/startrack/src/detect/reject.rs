@@ -49,11 +49,16 @@ pub enum RejectReason {
     Diffuse,
     /// Measured signal-to-noise ratio below `min_snr` (a noise crossing).
     LowSnr,
+    /// On a bad column: at least `bad_line_min_candidates` candidates peak on this column (a hot, noisy or
+    /// bright column makes many crossings along it).
+    BadColumn,
+    /// On a bad row (as [`RejectReason::BadColumn`], along a row).
+    BadRow,
 }
 
 impl RejectReason {
     /// All reasons, in code order.
-    pub const ALL: [RejectReason; 9] = [
+    pub const ALL: [RejectReason; RejectReason::COUNT] = [
         RejectReason::HotPixel,
         RejectReason::CosmicRay,
         RejectReason::TooFewPixels,
@@ -63,7 +68,11 @@ impl RejectReason {
         RejectReason::CentroidFailed,
         RejectReason::Diffuse,
         RejectReason::LowSnr,
+        RejectReason::BadColumn,
+        RejectReason::BadRow,
     ];
+    /// Number of reasons.
+    pub const COUNT: usize = 11;
     /// Stable short name (`"hot_pixel"`, ...).
     pub fn name(&self) -> &'static str {
         match self {
@@ -76,6 +85,8 @@ impl RejectReason {
             RejectReason::CentroidFailed => "centroid_failed",
             RejectReason::Diffuse => "diffuse",
             RejectReason::LowSnr => "low_snr",
+            RejectReason::BadColumn => "bad_column",
+            RejectReason::BadRow => "bad_row",
         }
     }
     /// Stable small integer code (index in [`RejectReason::ALL`]).
@@ -90,6 +101,8 @@ impl RejectReason {
             RejectReason::CentroidFailed => 6,
             RejectReason::Diffuse => 7,
             RejectReason::LowSnr => 8,
+            RejectReason::BadColumn => 9,
+            RejectReason::BadRow => 10,
         }
     }
 }
