@@ -435,6 +435,8 @@ FLAG_ELONGATED: int
 FLAG_EDGE: int
 FLAG_BAD_PIXELS: int
 FLAG_FALLBACK: int
+FLAG_REPAIRED: int
+FLAG_UNRELIABLE: int
 
 @final
 class Detections:
@@ -498,6 +500,10 @@ class Detections:
     def n_crossing_px(self) -> int: ...
     @property
     def n_unmeasured(self) -> int: ...
+    @property
+    def k_sigma_used(self) -> float: ...
+    @property
+    def threshold_retries(self) -> int: ...
     def __len__(self) -> int: ...
 
 @final

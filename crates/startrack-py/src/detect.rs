@@ -17,7 +17,7 @@ use startrack::detect::image::{AnyFrame, Frame};
 use startrack::detect::psf::render_gaussian;
 use startrack::detect::{
     DetectConfig, Detections as CoreDetections, Detector, FLAG_BAD_PIXELS, FLAG_EDGE, FLAG_ELONGATED, FLAG_FALLBACK,
-    FLAG_SATURATED, RejectReason, Star, Window, WindowResult,
+    FLAG_REPAIRED, FLAG_SATURATED, FLAG_UNRELIABLE, RejectReason, Star, Window, WindowResult,
 };
 
 use crate::convert::with_image;
@@ -239,6 +239,16 @@ impl Detections {
     #[getter]
     fn n_unmeasured(&self) -> usize {
         self.inner.n_unmeasured
+    }
+    /// The ``k`` of the threshold used (``k_sigma``, or higher after threshold retries).
+    #[getter]
+    fn k_sigma_used(&self) -> f64 {
+        self.inner.k_sigma_used
+    }
+    /// Times the threshold was raised because a scan tripped the crossing cap.
+    #[getter]
+    fn threshold_retries(&self) -> usize {
+        self.inner.threshold_retries
     }
     fn __len__(&self) -> usize {
         self.inner.stars.len()
@@ -753,5 +763,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FLAG_EDGE", FLAG_EDGE)?;
     m.add("FLAG_BAD_PIXELS", FLAG_BAD_PIXELS)?;
     m.add("FLAG_FALLBACK", FLAG_FALLBACK)?;
+    m.add("FLAG_REPAIRED", FLAG_REPAIRED)?;
+    m.add("FLAG_UNRELIABLE", FLAG_UNRELIABLE)?;
     Ok(())
 }

@@ -27,6 +27,8 @@ _FLAG_NAMES = (
     (_core.FLAG_EDGE, "edge"),
     (_core.FLAG_BAD_PIXELS, "bad_pixels"),
     (_core.FLAG_FALLBACK, "fallback"),
+    (_core.FLAG_REPAIRED, "repaired"),
+    (_core.FLAG_UNRELIABLE, "unreliable"),
 )
 
 
