@@ -4,8 +4,10 @@
 //! # Algorithm
 //!
 //! 1. Detect the whole frame with `detect` (by default one global background). A frame the detector cannot use
-//!    (blank, too small, saturated, non-finite) is returned unsolved with its status; no solve is tried. A frame
-//!    with too many threshold crossings goes on: what was found may still solve, and step 4 may help.
+//!    (blank, too small, saturated, non-finite) is returned unsolved with its status; no solve is tried. The
+//!    detector itself rescans at a higher threshold when a scan trips its crossing cap
+//!    (`DetectConfig::threshold_retries`, every detection of this module included); a frame still over the cap
+//!    goes on: what was found may still solve, and step 4 may help.
 //! 2. Fewer than `min_detections` stars: a strong background gradient (a lit roof, sky glow near the horizon)
 //!    hides stars from a global background estimate, so the frame is detected again with a local background of
 //!    `retry_local_background_cell_px` and whichever detection found more stars is kept.
