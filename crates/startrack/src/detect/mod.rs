@@ -41,7 +41,7 @@ pub mod window;
 
 use crate::error::{Error, Result};
 use background::Background;
-use centroid::{Centroid, CentroidOptions, NoiseModel, Stamp};
+use centroid::{Centroid, CentroidOptions, NoiseModel, check};
 use image::{AnyFrame, Frame, Pixel};
 use label::{Labeler, RegionStats, ScanOutcome};
 pub use reject::RejectReason;
@@ -58,6 +58,12 @@ pub const FLAG_EDGE: u32 = 1 << 2;
 pub const FLAG_BAD_PIXELS: u32 = 1 << 3;
 /// Star flag: the chosen estimator failed; a simpler one (IWC or ROI) gave the result.
 pub const FLAG_FALLBACK: u32 = 1 << 4;
+/// Star flag: pixels of the ROI far above the PSF model (hot pixel, cosmic-ray hit, neighbour) were masked
+/// and the star measured again ([`centroid::check`]).
+pub const FLAG_REPAIRED: u32 = 1 << 5;
+/// Star flag: the stamp still disagrees with the PSF model after the repairs (an outlier remains): treat the
+/// position with suspicion (its sigma is inflated by the chi-square).
+pub const FLAG_UNRELIABLE: u32 = 1 << 6;
 
 /// Detection settings. [`Default`] gives the values documented on each field.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,7 +110,27 @@ pub struct DetectConfig {
     /// Smallest measured signal-to-noise ratio ([`Star::snr`]) of a star (default 5): single-pixel noise
     /// crossings of a 5-sigma threshold measure SNR 1-4 over the ROI, a real star at the threshold about 8.
     pub min_snr: f64,
+    /// Outlier threshold of the PSF-model check, in noise sigmas (default 5): ROI pixels more improbable than
+    /// this and clearly above the model are masked and the star measured again (`FLAG_REPAIRED`). `None`
+    /// disables the repair (the chi-square inflation of the sigma stays).
+    pub outlier_k_sigma: Option<f64>,
+    /// Systematics floor added in quadrature to every reported centroid sigma, pixels (default
+    /// [`DEFAULT_SIGMA_FLOOR_PX`]; calibrated on simulated frames, see `docs/detection.md`).
+    pub sigma_floor_px: f64,
+    /// Times the threshold is raised (`k_sigma` x1.5 each time) when a scan trips the crossing cap, before
+    /// the frame is given up as `TooManyCrossings` (default 3: up to 3.4 `k_sigma`).
+    pub threshold_retries: usize,
+    /// Candidates peaking on one column (row) that make it a bad column (row): all of them are rejected as
+    /// `BadColumn` (`BadRow`) (default 5; `None` disables). Also, a region longer than `4 roi_px` and more
+    /// elongated than `elongation_max` is always a `Streak` (a bright column, a satellite trail).
+    pub bad_line_min_candidates: Option<usize>,
 }
+
+/// Factor applied to `k_sigma` at each threshold retry ([`DetectConfig::threshold_retries`]).
+pub const THRESHOLD_RETRY_FACTOR: f64 = 1.5;
+
+/// Default [`DetectConfig::sigma_floor_px`], pixels.
+pub const DEFAULT_SIGMA_FLOOR_PX: f64 = 0.005;
 
 impl Default for DetectConfig {
     fn default() -> Self {
@@ -128,6 +154,10 @@ impl Default for DetectConfig {
             min_separation_px: 3.0,
             max_psf_sigma_px: Some(2.5),
             min_snr: 5.0,
+            outlier_k_sigma: Some(5.0),
+            sigma_floor_px: DEFAULT_SIGMA_FLOOR_PX,
+            threshold_retries: 3,
+            bad_line_min_candidates: Some(5),
         }
     }
 }
@@ -181,6 +211,18 @@ impl DetectConfig {
         }
         if !(self.elongation_max.is_finite() && self.elongation_max >= 1.0) {
             return Err(Error::invalid("elongation_max", self.elongation_max, "finite and >= 1"));
+        }
+        opt_positive("outlier_k_sigma", self.outlier_k_sigma)?;
+        if let Some(m) = self.bad_line_min_candidates {
+            if m < 2 {
+                return Err(Error::invalid("bad_line_min_candidates", m, ">= 2"));
+            }
+        }
+        if self.threshold_retries > 16 {
+            return Err(Error::invalid("threshold_retries", self.threshold_retries, "0..=16"));
+        }
+        if !(self.sigma_floor_px.is_finite() && self.sigma_floor_px >= 0.0) {
+            return Err(Error::invalid("sigma_floor_px", self.sigma_floor_px, "finite and >= 0"));
         }
         if !(self.min_separation_px.is_finite() && self.min_separation_px >= 0.0) {
             return Err(Error::invalid("min_separation_px", self.min_separation_px, "finite and >= 0"));
@@ -288,14 +330,18 @@ pub struct Detections {
     /// Rejected candidates, brightest first (at most `4 max_stars + 64` kept; see `rejected_counts`).
     pub rejected: Vec<Rejected>,
     /// Number of rejected candidates per [`RejectReason::code`] (all of them, also those not listed).
-    pub rejected_counts: [u32; 9],
+    pub rejected_counts: [u32; RejectReason::COUNT],
     /// Background used, DN (the median of the local map in local mode).
     pub background_dn: f64,
     /// Noise used for the threshold, DN (given, or estimated and floored; in local mode the median of the
     /// noise map, which then sets the threshold pixel by pixel).
     pub sigma_dn: f64,
-    /// Threshold `background + k sigma`, DN (at the median background in local mode).
+    /// Threshold `background + k sigma`, DN (at the median background in local mode), with the `k` used.
     pub threshold_dn: f64,
+    /// The `k` of the threshold used: `k_sigma`, or higher after [`Detections::threshold_retries`] retries.
+    pub k_sigma_used: f64,
+    /// How many times the threshold was raised because a scan tripped the crossing cap.
+    pub threshold_retries: usize,
     /// True when a local background map was used.
     pub local_background: bool,
     /// Number of threshold regions (before rejection).
@@ -315,10 +361,12 @@ impl Detections {
         self.status = FrameStatus::Ok;
         self.stars.clear();
         self.rejected.clear();
-        self.rejected_counts = [0; 9];
+        self.rejected_counts = [0; RejectReason::COUNT];
         self.background_dn = f64::NAN;
         self.sigma_dn = f64::NAN;
         self.threshold_dn = f64::NAN;
+        self.k_sigma_used = f64::NAN;
+        self.threshold_retries = 0;
         self.local_background = false;
         self.n_regions = 0;
         self.n_crossing_px = 0;
@@ -345,6 +393,8 @@ pub struct Detector {
     kept: Vec<(u32, u32)>,
     stamp: Vec<f64>,
     window_border: Vec<f64>,
+    col_counts: Vec<u16>,
+    row_counts: Vec<u16>,
 }
 
 /// Noise floor applied to an estimated sigma: half a DN on integer frames (quantisation), a tiny relative
@@ -366,6 +416,8 @@ impl Detector {
             stamp: vec![0.0; centroid::MAX_STAMP_PX * centroid::MAX_STAMP_PX],
             // The border of the largest `Window::around` (1024 px) or ROI: windows never grow it.
             window_border: Vec::with_capacity(4 * 1024),
+            col_counts: Vec::new(),
+            row_counts: Vec::new(),
         })
     }
 
@@ -424,6 +476,7 @@ impl Detector {
         out.background_dn = level;
         out.sigma_dn = sigma;
         out.threshold_dn = level + cfg.k_sigma * sigma;
+        out.k_sigma_used = cfg.k_sigma;
         if stats.nonfinite_fraction > 0.5 {
             out.status = FrameStatus::NonFinite;
             return;
@@ -433,15 +486,28 @@ impl Detector {
             return;
         }
         // 2. Threshold and grouping.
-        let scan = self.labeler.scan(frame, &mut self.bg, cfg.k_sigma, sigma, local_sigma, floor, sat, cfg.max_runs);
-        out.n_crossing_px = self.labeler.crossing_px();
-        out.n_regions = self.labeler.regions().len();
-        let too_many = scan == ScanOutcome::TooManyRuns
-            || (out.n_crossing_px as f64)
-                > (cfg.max_crossing_fraction * (w as f64) * (h as f64)).max(cfg.max_region_px as f64);
-        if too_many {
-            out.status = FrameStatus::TooManyCrossings;
-            return;
+        // A scan that trips the crossing cap is repeated at a higher threshold (a bounded number of times):
+        // a noise estimate that is a little low (clipped, quantised or non-Gaussian background) must not
+        // discard the frame.
+        let mut k = cfg.k_sigma;
+        loop {
+            let scan = self.labeler.scan(frame, &mut self.bg, k, sigma, local_sigma, floor, sat, cfg.max_runs);
+            out.n_crossing_px = self.labeler.crossing_px();
+            out.n_regions = self.labeler.regions().len();
+            let too_many = scan == ScanOutcome::TooManyRuns
+                || (out.n_crossing_px as f64)
+                    > (cfg.max_crossing_fraction * (w as f64) * (h as f64)).max(cfg.max_region_px as f64);
+            if !too_many {
+                break;
+            }
+            if out.threshold_retries == cfg.threshold_retries {
+                out.status = FrameStatus::TooManyCrossings;
+                return;
+            }
+            out.threshold_retries += 1;
+            k *= THRESHOLD_RETRY_FACTOR;
+            out.k_sigma_used = k;
+            out.threshold_dn = level + k * sigma;
         }
         // 3. Rejection and ordering.
         let max_listed = 4 * cfg.max_stars + 64;
@@ -461,11 +527,35 @@ impl Detector {
         self.kept.clear();
         self.kept.reserve(n_measure);
         let sep2 = cfg.min_separation_px * cfg.min_separation_px;
+        // Candidates per column and row (bad columns and rows make many along them).
+        self.col_counts.clear();
+        self.col_counts.resize(w, 0);
+        self.row_counts.clear();
+        self.row_counts.resize(h, 0);
+        if cfg.bad_line_min_candidates.is_some() {
+            for r in self.labeler.regions() {
+                let (ci, rj) = (r.peak_i as usize, r.peak_j as usize);
+                self.col_counts[ci] = self.col_counts[ci].saturating_add(1);
+                self.row_counts[rj] = self.row_counts[rj].saturating_add(1);
+            }
+        }
+        let line_min = cfg.bad_line_min_candidates.map_or(usize::MAX, |m| m);
+        let streak_len = 4 * cfg.roi_px as u32;
         for c in 0..self.cands.len() {
             let idx = self.cands[c].idx;
             let r = self.labeler.regions()[idx as usize];
             let sig_here = if local_sigma { self.sigma_here(&r, floor) } else { sigma };
-            let reason = self.classify(frame, &r, sig_here, sharp_limit);
+            let reason = if self.col_counts[r.peak_i as usize] as usize >= line_min {
+                Some(RejectReason::BadColumn)
+            } else if self.row_counts[r.peak_j as usize] as usize >= line_min {
+                Some(RejectReason::BadRow)
+            } else if (r.i_max - r.i_min + 1).max(r.j_max - r.j_min + 1) > streak_len
+                && r.elongation() > cfg.elongation_max
+            {
+                Some(RejectReason::Streak)
+            } else {
+                self.classify(frame, &r, sig_here, sharp_limit)
+            };
             let reason = reason.or_else(|| {
                 let (pi, pj) = (r.peak_i as f64, r.peak_j as f64);
                 let near = self.kept.iter().any(|&(ki, _)| {
@@ -495,7 +585,10 @@ impl Detector {
             let roi = Roi::centred(i, j, cfg.roi_px, 0, 0, w, h);
             let sig_here = if local_sigma { self.sigma_here(&r, floor) } else { sigma };
             let noise = NoiseModel { background_dn: self.bg.at(i, j), sigma_dn: sig_here, ..noise_base };
-            let Some((c, edge, noise)) = self.measure_roi(frame, roi, &noise) else {
+            // Saturated stars are not repaired: their flat tops are not the model, and the estimator's symmetric
+            // clipping of them is better than masking their wings (their sigma is inflated by the chi-square).
+            let k_out = cfg.outlier_k_sigma.filter(|_| r.n_sat == 0);
+            let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, k_out) else {
                 push_rejected(out, &r, RejectReason::CentroidFailed, max_listed);
                 continue;
             };
@@ -519,6 +612,12 @@ impl Detector {
             }
             if edge {
                 flags |= FLAG_EDGE;
+            }
+            if q.n_masked > 0 {
+                flags |= FLAG_REPAIRED;
+            }
+            if q.unreliable {
+                flags |= FLAG_UNRELIABLE;
             }
             let star = make_star(&c, &noise, r.peak_dn, r.npix, elong, flags);
             if !(star.snr >= cfg.min_snr) {
@@ -578,8 +677,10 @@ impl Detector {
         &mut self,
         frame: &Frame<'_, P>,
         roi: Roi,
+        peak: (usize, usize),
         noise: &NoiseModel,
-    ) -> Option<(Centroid, bool, NoiseModel)> {
+        k_out: Option<f64>,
+    ) -> Option<(Centroid, bool, NoiseModel, check::Quality)> {
         if roi.w < 3 || roi.h < 3 {
             return None;
         }
@@ -599,14 +700,33 @@ impl Detector {
                 noise.background_dn = background::robust_median_sigma(&mut self.window_border, 0.0).0;
             }
         }
-        let st =
-            Stamp { values: &self.stamp[..roi.w * roi.h], w: roi.w, h: roi.h, x0: roi.x0 as f64, y0: roi.y0 as f64 };
-        let mut c = centroid::measure(&st, &noise, &self.cfg.centroid)?;
+        let protect = (peak.0.checked_sub(roi.x0).filter(|&a| a < roi.w))
+            .zip(peak.1.checked_sub(roi.y0).filter(|&b| b < roi.h))
+            .map(|(a, b)| b * roi.w + a);
+        let (mut c, q) = check::measure_checked(
+            &mut self.stamp,
+            roi.w,
+            roi.h,
+            roi.x0 as f64,
+            roi.y0 as f64,
+            &noise,
+            &self.cfg.centroid,
+            protect,
+            k_out,
+        )?;
         c.n_bad = nbad;
         if !(c.flux_dn > 0.0 && c.x_px.is_finite() && c.y_px.is_finite()) {
             return None;
         }
-        Some((c, roi.shifted, noise))
+        c.sigma_x_px = check::honest_sigma(c.sigma_x_px, q.chi2_pos, self.cfg.sigma_floor_px);
+        c.sigma_y_px = check::honest_sigma(c.sigma_y_px, q.chi2_pos, self.cfg.sigma_floor_px);
+        if q.unreliable {
+            // The stamp is not one star: its position is known to about the PSF width, not better.
+            let s = if c.psf_sigma_px.is_finite() { c.psf_sigma_px.max(1.0) } else { 1.0 };
+            c.sigma_x_px = c.sigma_x_px.max(s);
+            c.sigma_y_px = c.sigma_y_px.max(s);
+        }
+        Some((c, roi.shifted, noise, q))
     }
 }
 
