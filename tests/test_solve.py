@@ -277,13 +277,12 @@ def reference_boresight_error_rad(q_xyzw: np.ndarray, row: dict[str, str]) -> fl
     return math.atan2(float(np.linalg.norm(np.cross(v, v_ref))), float(np.dot(v, v_ref)))
 
 
-#: Frames not within the acceptance bounds, with the evidence that the reference FOV there is not reproducible from
-#: the stars (docs/identify.md, "Why three frames miss the reference FOV"): xfail, not skipped, so that a fix shows
-#: up as XPASS.
+#: Frames not within the acceptance bounds, with what was measured: xfail, not skipped, so that a fix shows up as
+#: XPASS. (roof.jpg and virgo.jpg left this list when `reference.tsv` was corrected for them, as our evidence had
+#: said; tree.jpg's corrected row is 10.1945 +- 0.006 deg wide.)
 KNOWN_MISSES = {
-    "cedar-contrib/tree.jpg": "solved (isolated-detection retry), boresight 18 arcsec, FOV 0.40 % above the reference",
-    "cedar-contrib/roof.jpg": "solved, boresight 10 arcsec, FOV 0.36 % above the reference (half the frame covered)",
-    "cedar-contrib/virgo.jpg": "solved with k1 fitted, boresight 42 arcsec, FOV 1.0 % above the reference",
+    "cedar-contrib/tree.jpg": "solved (isolated-detection retry, 12 stars), boresight within 30 arcsec, FOV -0.101 % "
+                              "of the reference (ours +- 0.038 %, the reference's +- 0.06 %): just outside 0.1 %",
 }
 
 
