@@ -150,9 +150,7 @@ def test_replay_reproduces_a_trial() -> None:
         assert again["boresight_error_arcsec"] == pytest.approx(r["boresight_error_arcsec"])
 
 
-# TODO(issue 10): once the solver fixes land, a campaign must report no GROSS solution; until then this documents
-# the goal without failing the suite (the baseline of docs/trust-campaigns.md has gross cases).
-@pytest.mark.xfail(strict=False, reason="issue 10: the solver still reports some gross attitudes as valid")
 def test_no_gross_solution_in_a_small_campaign() -> None:
+    """Issue 10: no attitude reported valid is gross (the baseline of docs/trust-campaigns.md had such cases)."""
     recs = ct.run_campaign("images", 11, 20) + ct.run_campaign("centroids", 11, 200)
     assert sum(ct.is_gross(r) for r in recs) == 0

@@ -91,9 +91,9 @@ fn near(r: &mut ChaCha8Rng, ra_deg: f64, dec_deg: f64) -> UnitQuaternion<f64> {
     cam_from_icrs_from_pointing(&p).unwrap()
 }
 
-/// The outcome of one trial: `None` unsolved, else (boresight error rad, roll error rad, error / sigma per axis).
-fn run(solver: &mut Solver, t: &Trial) -> Option<(f64, f64, Vector3<f64>)> {
-    let optics = if t.known_camera {
+/// The trial's optics: its camera, or its FOV within 1 %.
+fn optics_of(t: &Trial) -> Optics<'_> {
+    if t.known_camera {
         Optics::Camera(&t.camera)
     } else {
         Optics::Fov {
@@ -102,7 +102,12 @@ fn run(solver: &mut Solver, t: &Trial) -> Option<(f64, f64, Vector3<f64>)> {
             fov_estimate_rad: t.fov_rad,
             fov_max_error_rad: 0.01 * t.fov_rad,
         }
-    };
+    }
+}
+
+/// The outcome of one trial: `None` unsolved, else (boresight error rad, roll error rad, error / sigma per axis).
+fn run(solver: &mut Solver, t: &Trial) -> Option<(f64, f64, Vector3<f64>)> {
+    let optics = optics_of(t);
     let out = solver
         .solve(catalog(), index(), &t.xy, t.sigma_px.as_deref(), optics, &SolveParams::default(), &mut |_| false)
         .unwrap();
@@ -182,16 +187,7 @@ fn campaign_full() {
 fn replay() {
     let Some(seed) = std::env::var("STARTRACK_TRUST_REPLAY").ok().and_then(|s| s.parse().ok()) else { return };
     let t = hostile(seed);
-    let optics = if t.known_camera {
-        Optics::Camera(&t.camera)
-    } else {
-        Optics::Fov {
-            width_px: t.width,
-            height_px: t.height,
-            fov_estimate_rad: t.fov_rad,
-            fov_max_error_rad: 0.01 * t.fov_rad,
-        }
-    };
+    let optics = optics_of(&t);
     let out = Solver::new()
         .solve(catalog(), index(), &t.xy, t.sigma_px.as_deref(), optics, &SolveParams::default(), &mut |_| false)
         .unwrap();
