@@ -351,6 +351,18 @@ pub const EVIDENCE_SPREAD_FRAC: f64 = 0.1;
 /// one place on the sky, not many independent ones, and cannot hold a solution up alone.
 pub const EVIDENCE_PLACE_CAP: usize = 3;
 
+/// Verification stops scanning once the false-match probability is below the threshold times this margin (a
+/// margin larger than any number of candidates a solve tries): the outcome is decided, and the probability
+/// reported is then an upper bound.
+pub const CONCLUSIVE_MARGIN: f64 = 1e-12;
+
+/// Largest `d^T (P + P_h)^-1 d` between the whole refined fit and the fit to its better half (3 degrees of freedom;
+/// see [`Solver::halves_agree`]).
+pub const HALVES_CHI2_MAX: f64 = 30.0;
+
+/// Verification orders this many of the brightest imaged stars first (the rest only when the scan reaches them).
+const EVIDENCE_HEAD: usize = 24;
+
 /// Additive slack of the brightness-rank window of verification (see [`SolveParams::brightness_rank_factor`]).
 pub const RANK_SLACK: usize = 6;
 
@@ -855,9 +867,16 @@ impl Solver {
         pattern_det: &[usize; 4],
     ) -> f64 {
         let mags = catalog.mag_v();
-        self.field.sort_unstable_by(|a, b| {
+        let by_mag = |a: &FieldStar, b: &FieldStar| {
             mags[a.catalog_index].total_cmp(&mags[b.catalog_index]).then(a.catalog_index.cmp(&b.catalog_index))
-        });
+        };
+        // Brightest first, sorted lazily: a wrong candidate is usually decided within the first few stars, so only
+        // the brightest EVIDENCE_HEAD are ordered up front and the rest only if the scan gets there.
+        let head = EVIDENCE_HEAD.min(self.field.len());
+        if head < self.field.len() {
+            self.field.select_nth_unstable_by(head, by_mag);
+        }
+        self.field[..head].sort_unstable_by(by_mag);
         let n = xy.len();
         self.used.clear();
         self.used.resize(n, false);
@@ -875,7 +894,11 @@ impl Solver {
         let (mut lambda, mut confirmed) = (0.0f64, 0usize);
         let mut best_ln = 0.0f64;
         let mut examined = 0usize;
+        let ln_conclusive = params.false_match_threshold.ln() + CONCLUSIVE_MARGIN.ln();
         for j in 0..self.field.len() {
+            if j == head {
+                self.field[head..].sort_unstable_by(by_mag);
+            }
             let s = self.field[j];
             if pattern_cat.contains(&s.catalog_index) {
                 continue;
@@ -912,6 +935,11 @@ impl Solver {
                 self.used[c] = true;
                 confirmed += 1;
                 best_ln = best_ln.min(ln_poisson_tail(lambda, confirmed));
+                if best_ln + (confirmed as f64).ln() < ln_conclusive {
+                    // Conclusive: far below any threshold times any number of candidates; the rest of the scan could
+                    // only make the probability smaller still (astrometry.net stops at a high log-odds too).
+                    break;
+                }
             } else if confirmed == 0 && examined >= 8 {
                 // Eight evidence stars and not one confirmed: no depth can give this attitude support.
                 break;
@@ -1219,6 +1247,9 @@ impl Solver {
                 cov = p;
             }
         }
+        if !self.halves_agree(catalog, cam, &matches, &q, &cov, sigma_px, params, f) {
+            return Ok(None);
+        }
         // (After everything that reads `self.field` through `self.match_of`: `evidence` sorts it.)
         // The refined attitude must still be what the catalog supports (the refinement may have dropped matches or
         // moved): the same evidence test at the final attitude, with the same multiple-comparison correction.
@@ -1243,6 +1274,72 @@ impl Solver {
             candidates_tried: tried,
             patterns_tried: patterns,
         }))
+    }
+
+    /// Consistency of the refined solution: the attitude fitted to the better-fitting half of the matches (the
+    /// smallest residuals, at least 4) must agree with the whole fit within their covariances (`d^T (P + P_h)^-1 d`
+    /// below [`HALVES_CHI2_MAX`]). A refinement that settled on a compromise between right stars and a few false
+    /// matches (all residuals a few pixels, its own scatter making the radius and the covariance wide) fails it:
+    /// the right stars alone point elsewhere. Fewer than 8 matches: not tested.
+    #[allow(clippy::too_many_arguments)]
+    fn halves_agree(
+        &mut self,
+        catalog: &Catalog,
+        cam: &Camera,
+        matches: &[MatchedStar],
+        q: &UnitQuaternion<f64>,
+        cov: &Matrix3<f64>,
+        sigma_px: Option<&[f64]>,
+        params: &SolveParams,
+        f: f64,
+    ) -> bool {
+        if matches.len() < 8 {
+            return true;
+        }
+        // Every match's ray, catalog direction and sigma; then concentration steps of least trimmed squares
+        // (Rousseeuw): the half with the smallest residuals at the current attitude, refitted, three times.
+        self.obs.clear();
+        self.refv.clear();
+        self.sig.clear();
+        for m in matches {
+            let Ok(ray) = cam.pixel_to_ray(m.pixel) else { continue };
+            self.obs.push(ray);
+            self.refv.push(catalog.v_icrs()[m.catalog_index]);
+            self.sig.push(sigma_px.map_or(params.default_sigma_px, |v| v[m.centroid_index]) / f);
+        }
+        let n = self.obs.len();
+        let half = (n / 2).max(4);
+        if n < 8 {
+            return true;
+        }
+        let mut q_half = *q;
+        let mut est = None;
+        let (mut ho, mut hr, mut hs) = (Vec::with_capacity(half), Vec::with_capacity(half), Vec::with_capacity(half));
+        for _ in 0..3 {
+            self.z.clear();
+            self.z.extend((0..n).map(|i| (self.obs[i] - q_half * self.refv[i]).norm() / self.sig[i]));
+            let mut sorted = self.z.clone();
+            sorted.select_nth_unstable_by(half - 1, f64::total_cmp);
+            let cut = sorted[half - 1];
+            ho.clear();
+            hr.clear();
+            hs.clear();
+            for i in (0..n).filter(|&i| self.z[i] <= cut).take(half) {
+                ho.push(self.obs[i]);
+                hr.push(self.refv[i]);
+                hs.push(self.sig[i]);
+            }
+            let Ok(e) = quest_estimate(&ho, &hr, &hs) else { return true };
+            q_half = e.cam_from_icrs;
+            est = Some(e);
+        }
+        let Some(est) = est else { return true };
+        let prior_dof = if sigma_px.is_some() { SIGMA_PRIOR_DOF } else { 0.0 };
+        let p_half = scaled_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars, prior_dof);
+        let d = (est.cam_from_icrs * q.inverse()).scaled_axis();
+        let Some(inv) = (cov + p_half).try_inverse() else { return true };
+        let chi2 = (d.transpose() * inv * d)[(0, 0)];
+        !(chi2 > HALVES_CHI2_MAX)
     }
 
     /// The attitude covariance (camera frame, rad^2) of the final FOV-mode fit: the `w` block of the inverse of the
