@@ -779,6 +779,8 @@ class Solver:
         max_centroids: int = 100,
         default_sigma_px: float = 0.5,
         mag_limit_v: float = ...,
+        max_sigma_cross_arcsec: float = 40.0,
+        max_sigma_roll_arcsec: float = 400.0,
     ) -> Solver: ...
     def solve(
         self,

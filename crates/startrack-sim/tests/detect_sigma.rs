@@ -102,12 +102,7 @@ impl Stats {
             self.worst_err
         );
         for (lo, hi) in [(0.0, 3000.0), (3000.0, 10_000.0), (10_000.0, 1e12)] {
-            let z: Vec<f64> = self
-                .per_star
-                .iter()
-                .filter(|p| p.0 >= lo && p.0 < hi)
-                .flat_map(|p| [p.1, p.2])
-                .collect();
+            let z: Vec<f64> = self.per_star.iter().filter(|p| p.0 >= lo && p.0 < hi).flat_map(|p| [p.1, p.2]).collect();
             eprintln!("    {lo:>6.0}-{hi:<6.0} e-: {} values, RMS(err/sigma) {:.3}", z.len(), Self::rms(&z));
         }
     }
@@ -117,11 +112,8 @@ impl Stats {
 fn accumulate(st: &mut Stats, det: &Detections, truth: &[startrack_sim::StarTruth]) {
     for t in truth {
         st.n_truth += 1;
-        let best = det
-            .stars
-            .iter()
-            .map(|s| ((s.x_px - t.x_px).hypot(s.y_px - t.y_px), s))
-            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let best =
+            det.stars.iter().map(|s| ((s.x_px - t.x_px).hypot(s.y_px - t.y_px), s)).min_by(|a, b| a.0.total_cmp(&b.0));
         let Some((d, s)) = best else { continue };
         if d > 4.0 {
             continue;
@@ -274,9 +266,14 @@ fn a_threshold_that_trips_the_crossing_cap_is_raised_instead_of_giving_up() {
     let d0 = Detector::new(DetectConfig { threshold_retries: 0, ..base }).unwrap().detect(&frame);
     assert_eq!(d0.status, FrameStatus::TooManyCrossings);
     let d = Detector::new(base).unwrap().detect(&frame);
-    let found =
-        truth.iter().filter(|t| d.stars.iter().any(|s| (s.x_px - t.x_px).hypot(s.y_px - t.y_px) < 1.0)).count();
-    eprintln!("retry: {} after {} retries, k {:.2}, {found}/{} found", d.status.name(), d.threshold_retries, d.k_sigma_used, truth.len());
+    let found = truth.iter().filter(|t| d.stars.iter().any(|s| (s.x_px - t.x_px).hypot(s.y_px - t.y_px) < 1.0)).count();
+    eprintln!(
+        "retry: {} after {} retries, k {:.2}, {found}/{} found",
+        d.status.name(),
+        d.threshold_retries,
+        d.k_sigma_used,
+        truth.len()
+    );
     assert_eq!(d.status, FrameStatus::Ok);
     assert_eq!(d.threshold_retries, 1);
     assert!((d.k_sigma_used - 7.5).abs() < 1e-12);
@@ -288,7 +285,9 @@ fn bad_columns_and_a_saturated_stars_fragments_stay_out_of_the_star_list() {
     let mut sim = simulator(SensorParams::default());
     let mut stars = scene(20, 3000.0, 30_000.0, 4242);
     // Keep the defect columns and the bright star's surroundings clear of the field stars.
-    stars.retain(|s| [100.0, 300.0, 400.0].iter().all(|c| (s.x_px - c).abs() > 12.0) && (s.x_px - 250.0).hypot(s.y_px - 250.0) > 40.0);
+    stars.retain(|s| {
+        [100.0, 300.0, 400.0].iter().all(|c| (s.x_px - c).abs() > 12.0) && (s.x_px - 250.0).hypot(s.y_px - 250.0) > 40.0
+    });
     let n_field = stars.len();
     stars.push(Star::new(999, 250.3, 250.6, 5e6)); // saturates a wide core (full well 20 000 e-, 12-bit)
     let mut fr = sim.render(&stars, &RenderOptions::default(), 5150).unwrap();
@@ -312,7 +311,8 @@ fn bad_columns_and_a_saturated_stars_fragments_stay_out_of_the_star_list() {
         off.stars.iter().filter(|s| [100.0, 300.0, 400.0].iter().any(|c| (s.x_px - c - 0.5).abs() < 2.0)).count()
     );
     let d = Detector::new(cfg).unwrap().detect(&frame);
-    let on_bad_column = d.stars.iter().filter(|s| [100.0, 300.0, 400.0].iter().any(|c| (s.x_px - c - 0.5).abs() < 2.0)).count();
+    let on_bad_column =
+        d.stars.iter().filter(|s| [100.0, 300.0, 400.0].iter().any(|c| (s.x_px - c - 0.5).abs() < 2.0)).count();
     let near_bright = d.stars.iter().filter(|s| (s.x_px - 250.3).hypot(s.y_px - 250.6) < 40.0).count();
     let found = fr.truth.stars[..n_field]
         .iter()

@@ -118,6 +118,11 @@ pub struct SolveParams {
     pub mag_limit_v: f64,
     /// After this many candidates the solve ends with [`SolveOutcome::Timeout`].
     pub max_candidates: usize,
+    /// A solution whose reported 1-sigma about a cross-boresight axis exceeds this is not reported (the attitude
+    /// is not determined well enough to be called solved; the search goes on), radians (> 0; default 40 arcsec).
+    pub max_sigma_cross_rad: f64,
+    /// The same for the roll about the boresight, radians (> 0; default 400 arcsec).
+    pub max_sigma_roll_rad: f64,
 }
 
 impl Default for SolveParams {
@@ -133,6 +138,8 @@ impl Default for SolveParams {
             default_sigma_px: 0.5,
             mag_limit_v: f64::INFINITY,
             max_candidates: usize::MAX,
+            max_sigma_cross_rad: 40.0 * crate::units::ARCSEC,
+            max_sigma_roll_rad: 400.0 * crate::units::ARCSEC,
         }
     }
 }
@@ -162,6 +169,8 @@ impl SolveParams {
             return Err(Error::invalid("max_centroids", self.max_centroids, ">= 4"));
         }
         crate::error::require_positive("default_sigma_px", self.default_sigma_px)?;
+        crate::error::require_positive("max_sigma_cross_rad", self.max_sigma_cross_rad)?;
+        crate::error::require_positive("max_sigma_roll_rad", self.max_sigma_roll_rad)?;
         if self.mag_limit_v.is_nan() {
             return Err(Error::invalid("mag_limit_v", self.mag_limit_v, "a number (infinity: no limit)"));
         }
@@ -1248,6 +1257,13 @@ impl Solver {
             }
         }
         if !self.halves_agree(catalog, cam, &matches, &q, &cov, sigma_px, params, f) {
+            return Ok(None);
+        }
+        // Determined well enough to be called solved (a cluster, a few stars on one side: an honest covariance
+        // can be too wide for any use; the search goes on).
+        if !(cov[(0, 0)].max(cov[(1, 1)]).sqrt() <= params.max_sigma_cross_rad
+            && cov[(2, 2)].sqrt() <= params.max_sigma_roll_rad)
+        {
             return Ok(None);
         }
         // (After everything that reads `self.field` through `self.match_of`: `evidence` sorts it.)
