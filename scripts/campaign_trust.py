@@ -27,7 +27,7 @@ trial per seed, and one set of statistics (``docs/trust-campaigns.md``)::
 ``classes``
     Issue 11 failure classes, blind ``solve_image``: ``cubesat_8bit`` (1280x960 at 17 deg, dark-subtracted 8-bit,
     background clipped at 0 DN, noise ~0.8 DN), ``bad_column`` (a bright or noisy column and a saturated bright star
-    with fragments), ``narrow_faint`` (1024x1024 at 4-8 deg with a deep aperture, searched with a 4-10 deg index),
+    with fragments), ``narrow_faint`` (1024x1024 at 4-8 deg with a deep aperture, rendered from the V <= 9 catalog, solved blind),
     ``barrel`` (k1 -0.3 to -0.45 on a 20 deg field) and ``nominal`` (the default camera and sensor). ``--trials`` is
     per class.
 
@@ -77,7 +77,6 @@ MIZAR_RA_DEC_DEG = (200.98, 54.93)
 FRAME_SIZES = ((640, 480), (1024, 768), (1280, 960), (2048, 1536))
 CLASSES = ("cubesat_8bit", "bad_column", "narrow_faint", "barrel", "nominal")
 STREAMS = {"centroids": 1, "images": 2, **{f"classes/{c}": 10 + i for i, c in enumerate(CLASSES)}}
-NARROW_INDEX_FOV_DEG = (4.0, 10.0)
 WORST_LISTED = 20
 
 
@@ -268,24 +267,21 @@ def summarise(recs: list[dict[str, Any]], variant_keys: Sequence[str],
 _STATE: dict[str, Any] = {}
 
 
-def _solver(narrow: bool = False) -> Any:
-    from startrack.solve import default_solver, load_index
-    from startrack._core import Solver
+def _solver() -> Any:
+    from startrack.solve import default_solver
 
-    if not narrow:
-        return default_solver()
-    if "narrow_solver" not in _STATE:
-        cat = _catalog()
-        _STATE["narrow_solver"] = Solver(cat, load_index(cat, *NARROW_INDEX_FOV_DEG))
-    return _STATE["narrow_solver"]
+    return default_solver()
 
 
-def _catalog() -> Any:
+def _catalog(deep: bool = False) -> Any:
+    """The shipped catalog, or (``deep``) the V <= 9 one the solver uses for narrow fields."""
     from startrack.catalog import load_catalog
+    from startrack.solve import deep_catalog
 
-    if "catalog" not in _STATE:
-        _STATE["catalog"] = load_catalog()
-    return _STATE["catalog"]
+    key = "deep_catalog" if deep else "catalog"
+    if key not in _STATE:
+        _STATE[key] = deep_catalog() if deep else load_catalog()
+    return _STATE[key]
 
 
 def _default_sensor() -> Any:
@@ -297,14 +293,15 @@ def _default_sensor() -> Any:
     return _STATE["sensor"]
 
 
-def _catalog_electrons() -> np.ndarray:
+def _catalog_electrons(deep: bool = False) -> np.ndarray:
     """Photoelectrons of every catalog star through the default camera (aperture 14.3 mm, 0.1 s)."""
     from startrack.simulate import FrameSimulator
 
-    if "electrons" not in _STATE:
-        _STATE["electrons"] = FrameSimulator(None, catalog=_catalog(), hot_pixels=False,
-                                             cosmic_rays=False).catalog_electrons()
-    return _STATE["electrons"]
+    key = "deep_electrons" if deep else "electrons"
+    if key not in _STATE:
+        _STATE[key] = FrameSimulator(None, catalog=_catalog(deep), hot_pixels=False,
+                                     cosmic_rays=False).catalog_electrons()
+    return _STATE[key]
 
 
 def _simulator(key: str, make: Callable[[], Any]) -> Any:
@@ -458,10 +455,11 @@ def _padded(cam: Any, m: int) -> tuple[Any, int]:
         return cam, 0
 
 
-def _field(cam: Any, q: np.ndarray, margin_px: int = 7, mag_limit_v: float | None = None) -> tuple[np.ndarray, ...]:
+def _field(cam: Any, q: np.ndarray, margin_px: int = 7, mag_limit_v: float | None = None,
+           deep: bool = False) -> tuple[np.ndarray, ...]:
     """Catalog stars whose light reaches the frame: pixel positions (K, 2), catalog indices, HIP, V."""
     qcam, m = _padded(cam, margin_px)
-    f = _catalog().stars_in_field(qcam, q, mag_limit_v)
+    f = _catalog(deep).stars_in_field(qcam, q, mag_limit_v)
     return f.pixel_xy - m, f.catalog_index, f.hip.astype(np.int64), f.mag_v
 
 
@@ -660,9 +658,7 @@ def make_class_trial(cls: str, seed: int) -> dict[str, Any]:
         e_scale = float(rng.uniform(4.0, 10.0))  # a 29-45 mm aperture: the catalog's V 7.5 is far above the limit
         sim = _simulator("default", lambda: Simulator(w, h, sen.sensor_params(), psf_sigma_px=sen.psf_sigma_px,
                                                       fixed_pattern_seed=0))
-        narrow = True
-        lo, hi = NARROW_INDEX_FOV_DEG
-        solve_kw.update(fov_deg=(lo + hi) / 2, fov_max_error_deg=(hi - lo) / 2)
+        narrow = True  # rendered from the V <= 9 catalog; solved blind (the solver's own search ranges)
         params.update(flux_scale=e_scale)
     elif cls == "barrel":
         w, h = 1024, 1024
@@ -674,8 +670,8 @@ def make_class_trial(cls: str, seed: int) -> dict[str, Any]:
         params.update(k1=k1)
     else:
         raise ValueError(f"unknown class {cls!r}")
-    xy, cidx, hip, mag = _field(cam, q)
-    e = _catalog_electrons()[cidx] * e_scale
+    xy, cidx, hip, mag = _field(cam, q, deep=narrow)
+    e = _catalog_electrons(narrow)[cidx] * e_scale
     if cls == "bad_column":
         # Saturated bright star (x U(1, 20) brighter: bloom) with fragments along two spikes.
         bi = int(np.argmin(mag)) if len(mag) else -1
@@ -712,8 +708,8 @@ def make_class_trial(cls: str, seed: int) -> dict[str, Any]:
                   faintest_on_sensor_mag_v=float(mag[on].max()) if on.any() else None, q_true_xyzw=q.tolist(),
                   background_median_dn=float(np.median(img)))
     truth = {"star_xy": np.column_stack([fr.star_x_px, fr.star_y_px])[is_star],
-             "star_hip": _catalog().hip[sid[is_star].astype(np.int64)].astype(np.int64),
-             "star_mag": _catalog().mag_v[sid[is_star].astype(np.int64)],
+             "star_hip": _catalog(narrow).hip[sid[is_star].astype(np.int64)].astype(np.int64),
+             "star_mag": _catalog(narrow).mag_v[sid[is_star].astype(np.int64)],
              "false_xy": extra_xy, "planet_xy": np.zeros((0, 2)),
              "hot_xy": np.asarray(fr.hot_pixels, dtype=np.float64).reshape(-1, 2) + 0.5,
              "hit_xy": np.asarray(fr.hits, dtype=np.float64).reshape(-1, 2)}
@@ -724,8 +720,7 @@ def make_class_trial(cls: str, seed: int) -> dict[str, Any]:
 def run_class_trial(job: tuple[str, int], timeout_s: float | None = 5.0) -> dict[str, Any]:
     cls, seed = job
     t = make_class_trial(cls, seed)
-    rec = _solve_image(t["image"], _solver(t["narrow"]), t["q"], timeout_s=timeout_s, truth=t["truth"],
-                       **t["solve_kw"])
+    rec = _solve_image(t["image"], None, t["q"], timeout_s=timeout_s, truth=t["truth"], **t["solve_kw"])
     rec.update(seed=seed, params=t["params"], variant={"class": cls})
     return rec
 

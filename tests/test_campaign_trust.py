@@ -154,3 +154,14 @@ def test_no_gross_solution_in_a_small_campaign() -> None:
     """Issue 10: no attitude reported valid is gross (the baseline of docs/trust-campaigns.md had such cases)."""
     recs = ct.run_campaign("images", 11, 20) + ct.run_campaign("centroids", 11, 200)
     assert sum(ct.is_gross(r) for r in recs) == 0
+
+
+@pytest.mark.parametrize("seed", [101, 102, 103])
+def test_blind_search_solves_narrow_deep_fields(seed: int) -> None:
+    """Issue 11: a 4-8 deg field of a deep camera (rendered from the V <= 9 catalog) solves with nothing known of
+    its optics: the image solver searches 10-30 deg, then 4-10 deg with the deeper catalog; to the truth."""
+    rec = ct.run_class_trial(("narrow_faint", seed))
+    assert rec["solved"], rec["status"]
+    assert rec["boresight_error_arcsec"] < 5.0
+    assert abs(rec["fov_x_deg_solved"] / rec["params"]["fov_x_deg"] - 1) < 1e-3
+    assert not ct.is_gross(rec)

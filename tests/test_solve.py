@@ -523,3 +523,25 @@ def test_real_frames_with_a_camera_calibrated_on_one_of_them() -> None:
         err = reference_boresight_error_rad(res.quaternion_xyzw, row)
         assert err < 30 * ARCSEC, f"{row['file']}: {err / ARCSEC:.1f} arcsec"
         assert abs(cam.fov_x_deg / float(row["fov_width_deg"]) - 1) < 1e-3
+
+
+def test_cli_solve_with_a_catalog_of_your_own_and_the_gain(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``startrack solve --catalog FILE --gain G``: a catalog built by ``startrack catalog build`` solves a simulated
+    frame to its truth; a bad gain or a missing catalog is one line and exit 2."""
+    img = tmp_path / "frame.fits"
+    assert cli_main(["simulate", "--random", "--seed", "12", "-o", str(img)]) == 0
+    truth = json.loads(Path(str(img) + ".truth.json").read_text())
+    cat = tmp_path / "mine.stcat"
+    assert cli_main(["catalog", "build", "--mag-limit", "7.0", "-o", str(cat)]) == 0
+    capsys.readouterr()
+    assert cli_main(["solve", str(img), "--catalog", str(cat), "--gain", "4", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)[0]
+    assert d["status"] == "solved"
+    q_true = np.asarray(truth["attitude"]["cam_from_icrs_xyzw"])
+    v = Rotation.from_quat(d["quaternion_xyzw"]).inv().apply([0.0, 0.0, 1.0])
+    v_true = Rotation.from_quat(q_true).inv().apply([0.0, 0.0, 1.0])
+    assert math.degrees(math.acos(min(1.0, float(np.dot(v, v_true))))) * 3600 < 10.0
+    assert cli_main(["solve", str(img), "--gain", "-1"]) == 2
+    assert "--gain" in capsys.readouterr().err
+    assert cli_main(["solve", str(img), "--catalog", str(tmp_path / "none.stcat")]) == 2
+    assert "no such catalog" in capsys.readouterr().err

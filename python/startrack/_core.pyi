@@ -808,8 +808,11 @@ class Solver:
         max_centroids: int = 100,
         saturation_dn: float | None = None,
         gain_e_per_dn: float | None = None,
+        also: list[Solver] | None = None,
     ) -> ImageSolveResult:
-        """Image (2-D array) -> detection (with the local-background and crowded-frame retries) -> solve."""
+        """Image (2-D array) -> detection (with the local-background and crowded-frame retries) -> solve, over this
+        solver and then each of ``also`` (their catalogs and indexes; those whose FOV range holds the camera's FOV
+        or the estimate; with neither, each blind over its index's own range)."""
 
 @final
 class ImageSolveResult:

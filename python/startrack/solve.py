@@ -34,6 +34,17 @@ if TYPE_CHECKING:
 
 #: FOV range (degrees, across the frame width) of the default pattern index.
 DEFAULT_FOV_RANGE_DEG: tuple[float, float] = (10.0, 30.0)
+#: The FOV ranges (degrees across the width) an image is searched over when its FOV is not known, in order: the
+#: default range, then narrow fields (with the deeper catalog, :data:`DEEP_CATALOG_MAG_LIMIT_V`), then wide ones.
+SEARCH_RANGES_DEG: tuple[tuple[float, float], ...] = (DEFAULT_FOV_RANGE_DEG, (4.0, 10.0), (30.0, 45.0))
+
+#: Faintest V of the catalog used for ranges narrower than :data:`DEEP_CATALOG_BELOW_DEG` (a 6 deg field holds
+#: 9-15 stars of V <= 7.5, about 60 of V <= 9). Compiled from the packaged Hipparcos on first use and cached.
+DEEP_CATALOG_MAG_LIMIT_V = 9.0
+
+#: Ranges whose largest FOV is at most this use the deeper catalog, degrees.
+DEEP_CATALOG_BELOW_DEG = 10.0
+
 #: Index file format version used in cache names (the core checks the real version on open).
 INDEX_FORMAT_VERSION = 1
 #: Brightest detections :func:`solve_image` passes to the solver (patterns use its 30 brightest, the rest refine).
@@ -88,15 +99,50 @@ def load_index(
     return index
 
 
-@functools.lru_cache(maxsize=4)
+def deep_catalog() -> Catalog:
+    """The V <= :data:`DEEP_CATALOG_MAG_LIMIT_V` catalog at the shipped catalog's epoch, compiled from the packaged
+    Hipparcos on first use (about a second) and cached beside the pattern indexes (:func:`cache_dir`); an unreadable
+    cached file is compiled again. Falls back to compiling into memory when the cache cannot be written."""
+    from startrack.catalog.compile import build_catalog, write_catalog
+
+    epoch = load_catalog(DEFAULT_CATALOG_PATH).epoch_jyear
+    path = cache_dir() / f"hip_v{_fmt(DEEP_CATALOG_MAG_LIMIT_V)}_j{_fmt(epoch)}.stcat"
+    if path.is_file():
+        try:
+            return load_catalog(path)
+        except CatalogFileError:
+            pass
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_catalog(path, DEEP_CATALOG_MAG_LIMIT_V, epoch, overwrite=True)
+        return load_catalog(path)
+    except OSError:
+        return Catalog.from_bytes(build_catalog(DEEP_CATALOG_MAG_LIMIT_V, epoch))
+
+
+@functools.lru_cache(maxsize=8)
 def _default_solver(fov_min_deg: float, fov_max_deg: float) -> Solver:
-    cat = load_catalog(DEFAULT_CATALOG_PATH)
+    cat = deep_catalog() if fov_max_deg <= DEEP_CATALOG_BELOW_DEG else load_catalog(DEFAULT_CATALOG_PATH)
     return Solver(cat, load_index(cat, fov_min_deg, fov_max_deg))
 
 
 def default_solver(fov_range_deg: tuple[float, float] = DEFAULT_FOV_RANGE_DEG) -> Solver:
-    """A solver over the shipped catalog and the cached index for ``fov_range_deg`` (made once per process)."""
+    """A solver for ``fov_range_deg`` over the shipped catalog (the deeper :func:`deep_catalog` for ranges up to
+    :data:`DEEP_CATALOG_BELOW_DEG`) and the cached index (made once per process)."""
     return _default_solver(float(fov_range_deg[0]), float(fov_range_deg[1]))
+
+
+def solver_for_catalog(catalog: Catalog, fov_range_deg: tuple[float, float] = DEFAULT_FOV_RANGE_DEG) -> Solver:
+    """A solver over a catalog of your own (``startrack catalog build``) with its cached index for the range."""
+    return Solver(catalog, load_index(catalog, float(fov_range_deg[0]), float(fov_range_deg[1])))
+
+
+def _search_order(fov_deg: float | None) -> list[tuple[float, float]]:
+    """The :data:`SEARCH_RANGES_DEG` to try for an FOV (all, in order, when it is not known)."""
+    if fov_deg is None:
+        return list(SEARCH_RANGES_DEG)
+    holding = [r for r in SEARCH_RANGES_DEG if r[0] <= fov_deg <= r[1]]
+    return holding or [DEFAULT_FOV_RANGE_DEG]
 
 
 def _as_camera(camera: Any) -> Camera | None:
@@ -281,8 +327,9 @@ def solve_image(
     (clutter such as lit foliage comes in clusters that fill the brightest list). The tracker's lost-in-space
     acquisition runs the same code. Algorithm: ``docs/identify.md``.
 
-    Without a camera and FOV estimate, the default FOV range (10-30 deg) is searched: ``fov_deg`` defaults to its
-    middle with the half-range as the error. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma include
+    Without a camera and FOV estimate, the :data:`SEARCH_RANGES_DEG` are searched in order (10-30 deg, then 4-10 deg
+    with the deeper V <= 9 catalog, then 30-45 deg), each over its whole range; with an FOV estimate or a camera,
+    the ranges that hold its FOV. ``solver`` (e.g. :func:`solver_for_catalog`) replaces all of them. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma include
     its own photon noise (without it the solver inflates its covariance by the fit's reduced chi-square).
     """
     from startrack.io import load_image
@@ -302,20 +349,29 @@ def solve_image(
     cam = _as_camera(camera)
     if cam is not None and fov_deg is not None:
         raise UsageError("give either a camera or an FOV estimate, not both")
-    if cam is None and fov_deg is None:
-        lo, hi = DEFAULT_FOV_RANGE_DEG
-        fov_deg, fov_max_error_deg = (lo + hi) / 2, (hi - lo) / 2
-    s = default_solver() if solver is None else solver
-    out = s.solve_image(
-        np.ascontiguousarray(data),
-        camera=cam,
-        fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None exactly when a camera is given
-        fov_max_error_deg=float(fov_max_error_deg),
-        timeout_s=timeout_s,
-        max_centroids=int(max_centroids),
-        saturation_dn=saturation,
-        gain_e_per_dn=gain_e_per_dn,
-    )
+    # The searches: the given solver alone, or the default ranges that hold the FOV (every range, in order, when it
+    # is not known). The first search runs alone so that the deeper catalog and the other indexes are built only
+    # for a frame the default range does not solve; the rest then run in one core call.
+    if solver is not None:
+        stages: list[list[Solver]] = [[solver]]
+    else:
+        ranges = _search_order(cam.fov_x_deg if cam is not None else fov_deg)
+        stages = [[default_solver(ranges[0])]] + ([[default_solver(r) for r in ranges[1:]]] if ranges[1:] else [])
+    pixels = np.ascontiguousarray(data)
+    for stage in stages:
+        out = stage[0].solve_image(
+            pixels,
+            camera=cam,
+            fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None: blind, or a camera is given
+            fov_max_error_deg=float(fov_max_error_deg),
+            timeout_s=timeout_s,
+            max_centroids=int(max_centroids),
+            saturation_dn=saturation,
+            gain_e_per_dn=gain_e_per_dn,
+            also=stage[1:],
+        )
+        if out.result.status != "no_match":
+            break
     res = out.result
     return ImageSolution(res, out.xy_px, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,
                          out.detect_time_s, res.solve_time_s, time.perf_counter() - t0)

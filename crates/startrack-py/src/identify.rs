@@ -11,9 +11,11 @@ use nalgebra::Matrix3;
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2, ToPyArray};
 use pyo3::prelude::*;
+use startrack::catalog::Catalog;
 use startrack::detect::DetectConfig;
 use startrack::identify::{
-    ImageSolveConfig, ImageSolver, IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver,
+    ImageSolveConfig, ImageSolver, IndexParams, Optics, PatternIndex, SearchRange, Solution, SolveOutcome, SolveParams,
+    Solver,
 };
 use startrack::units::{ARCSEC, DEG};
 
@@ -191,6 +193,55 @@ fn optics_from_args(
     }
 }
 
+/// The searches of an image solve: every (catalog, index) whose FOV range holds the camera's FOV or the FOV
+/// estimate (the first one alone when none does); with neither, every one blind over its index's own range (the
+/// middle as the estimate, the half-range as the error).
+fn search_ranges<'a>(
+    searches: &[(&'a Catalog, &'a PatternIndex)],
+    camera: Option<&'a PyCamera>,
+    fov_estimate_deg: Option<f64>,
+    fov_max_error_deg: f64,
+    width_px: u32,
+    height_px: u32,
+) -> Vec<SearchRange<'a>> {
+    let fov_rad = camera.map(|c| c.inner.fov_x_rad()).or(fov_estimate_deg.map(|d| d * DEG));
+    let optics_for = |lo: f64, hi: f64| -> Optics<'a> {
+        match (camera, fov_estimate_deg) {
+            (Some(c), _) => Optics::Camera(&c.inner),
+            (None, Some(fov)) => Optics::Fov {
+                width_px,
+                height_px,
+                fov_estimate_rad: fov * DEG,
+                fov_max_error_rad: fov_max_error_deg * DEG,
+            },
+            (None, None) => Optics::Fov {
+                width_px,
+                height_px,
+                fov_estimate_rad: 0.5 * (lo + hi),
+                fov_max_error_rad: 0.5 * (hi - lo),
+            },
+        }
+    };
+    let range_of = |idx: &PatternIndex| (idx.params().fov_min_rad, idx.params().fov_max_rad);
+    let mut out: Vec<SearchRange<'a>> = searches
+        .iter()
+        .filter(|(_, idx)| {
+            let (lo, hi) = range_of(idx);
+            fov_rad.is_none_or(|f| f >= lo && f <= hi)
+        })
+        .map(|&(catalog, index)| {
+            let (lo, hi) = range_of(index);
+            SearchRange { catalog, index, optics: optics_for(lo, hi) }
+        })
+        .collect();
+    if out.is_empty() {
+        let (catalog, index) = searches[0];
+        let (lo, hi) = range_of(index);
+        out.push(SearchRange { catalog, index, optics: optics_for(lo, hi) });
+    }
+    out
+}
+
 /// Per-centroid sigma: one float for every centroid, or an array of shape (N,).
 #[derive(FromPyObject)]
 enum SigmaArg<'py> {
@@ -259,7 +310,7 @@ impl PySolver {
     /// :meth:`solve` (the frame size is the image's). Failing to solve is a result; ShapeError for a camera of
     /// another size than the image, InvalidParameterError for bad settings.
     #[pyo3(signature = (image, *, camera=None, fov_estimate_deg=None, fov_max_error_deg=0.0, timeout_s=None,
-        max_candidates=None, max_centroids=100, saturation_dn=None, gain_e_per_dn=None))]
+        max_candidates=None, max_centroids=100, saturation_dn=None, gain_e_per_dn=None, also=None))]
     #[allow(clippy::too_many_arguments)]
     fn solve_image(
         &self,
@@ -273,7 +324,12 @@ impl PySolver {
         max_centroids: usize,
         saturation_dn: Option<f64>,
         gain_e_per_dn: Option<f64>,
+        also: Option<Vec<Py<PySolver>>>,
     ) -> PyResult<PyImageSolveResult> {
+        if camera.is_some() && fov_estimate_deg.is_some() {
+            return Err(InvalidParameterError::new_err("give camera= or fov_estimate_deg=, not both"));
+        }
+        let also = also.unwrap_or_default();
         let params = self.params_with(timeout_s, max_candidates)?;
         let cfg = ImageSolveConfig {
             detect: DetectConfig { max_stars: max_centroids, saturation_dn, gain_e_per_dn, ..DetectConfig::default() },
@@ -283,15 +339,19 @@ impl PySolver {
         let catalog = &self.catalog.get().inner;
         let index = &self.index.get().inner;
         let scratch = &self.image_scratch;
+        let searches: Vec<(&Catalog, &PatternIndex)> = std::iter::once((catalog, index))
+            .chain(also.iter().map(|o| (&o.get().catalog.get().inner, &o.get().index.get().inner)))
+            .collect();
         let run = with_image(py, image, move |frame| -> PyResult<_> {
             let size = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
-            let optics = optics_from_args(
+            let ranges = search_ranges(
+                &searches,
                 camera,
                 fov_estimate_deg,
                 fov_max_error_deg,
                 size(frame.width()),
                 size(frame.height()),
-            )?;
+            );
             let start = Instant::now();
             let clock = || start.elapsed().as_secs_f64();
             let mut stop = |_: usize| timeout_s.is_some_and(|t| start.elapsed().as_secs_f64() > t);
@@ -300,7 +360,7 @@ impl PySolver {
                 *guard = Some(ImageSolver::new(cfg).py()?);
             }
             let Some(solver) = guard.as_mut() else { unreachable!("set above") };
-            let out = solver.solve(&frame, catalog, index, optics, &params, &mut stop, Some(&clock)).py()?;
+            let out = solver.solve_ranges(&frame, &ranges, &params, &mut stop, Some(&clock)).py()?;
             let (xy, sigma) = solver.centroids();
             Ok((out, xy.to_vec(), sigma.to_vec(), start.elapsed().as_secs_f64()))
         })?;

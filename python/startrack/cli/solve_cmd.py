@@ -27,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--centroids", action="append", type=Path, default=[], metavar="FILE.csv",
                    help="centroid list (columns x_px, y_px[, flux_dn][, sigma_px]); repeatable")
     add_sensor_options(p)
+    p.add_argument("--catalog", type=Path, default=None, metavar="FILE.stcat",
+                   help="onboard catalog to solve with (startrack catalog build; default: the shipped V <= 7.5 one, "
+                        "and a V <= 9 one compiled on first use for 4-10 deg fields)")
     p.add_argument("--fov-deg", type=float, default=None, metavar="X", help="estimated FOV across the width, deg")
     p.add_argument("--fov-max-error-deg", type=float, default=None, metavar="E",
                    help="largest error of --fov-deg, deg (default 0; with neither: the 10-30 deg range)")
@@ -104,6 +107,14 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"{out} exists; not overwritten")
     camera = load_camera(args.camera) if args.camera is not None else None
     gain = gain_from(args, camera)
+    solver = None
+    if args.catalog is not None:
+        from startrack.catalog import load_catalog
+        from startrack.solve import solver_for_catalog
+
+        if not args.catalog.is_file():
+            raise UsageError(f"{args.catalog}: no such catalog file")
+        solver = solver_for_catalog(load_catalog(args.catalog))
     err = args.fov_max_error_deg if args.fov_max_error_deg is not None else 0.0
 
     results: list[dict[str, Any]] = []
@@ -113,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"{path}: no such file")
         if kind == "image":
             sol = solve_image(path, camera=camera, fov_deg=args.fov_deg, fov_max_error_deg=err,
-                              max_centroids=args.max_centroids, timeout_s=args.timeout_s, gain_e_per_dn=gain)
+                              max_centroids=args.max_centroids, timeout_s=args.timeout_s, gain_e_per_dn=gain,
+                              solver=solver)
             res, w, h = sol.result, sol.width_px, sol.height_px
             d = result_to_dict(res)
             d.update(detect_time_s=sol.detect_time_s, total_time_s=sol.total_time_s, n_detections=len(sol.xy_px),
@@ -131,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             res = solve_centroids(cl.xy_px[: max(args.max_centroids, 4)], camera=camera, width_px=w, height_px=h,
                                   fov_deg=args.fov_deg, fov_max_error_deg=err,
                                   sigma_px=None if cl.sigma_px is None else cl.sigma_px[: max(args.max_centroids, 4)],
-                                  timeout_s=args.timeout_s)
+                                  timeout_s=args.timeout_s, solver=solver)
             d = result_to_dict(res)
         d["input"] = os.fspath(path)
         all_solved &= res.solved

@@ -85,6 +85,17 @@ impl ImageSolveConfig {
     }
 }
 
+/// One search of [`ImageSolver::solve_ranges`]: a catalog, its pattern index and the optics to solve with.
+#[derive(Debug, Clone, Copy)]
+pub struct SearchRange<'a> {
+    /// The catalog.
+    pub catalog: &'a Catalog,
+    /// A pattern index built from it.
+    pub index: &'a PatternIndex,
+    /// What is known of the optics (e.g. the index's FOV range as an estimate with its half-range as the error).
+    pub optics: Optics<'a>,
+}
+
 /// Which detection the returned centroids come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DetectionAttempt {
@@ -187,9 +198,8 @@ impl ImageSolver {
         (&self.xy_px, &self.sigma_px)
     }
 
-    /// Steps 1-4 of the module docs on `frame`. Errors only for bad input: [`Error::Shape`] for a camera of
-    /// another size than the frame, and the solver's (an index of another catalog, invalid `params` or optics);
-    /// failing to solve is an outcome.
+    /// Steps 1-4 of the module docs on `frame` with one catalog, index and optics ([`ImageSolver::solve_ranges`]
+    /// with one range).
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
@@ -201,17 +211,38 @@ impl ImageSolver {
         should_stop: &mut dyn FnMut(usize) -> bool,
         clock_s: Option<&dyn Fn() -> f64>,
     ) -> Result<ImageSolve> {
+        self.solve_ranges(frame, &[SearchRange { catalog, index, optics }], params, should_stop, clock_s)
+    }
+
+    /// Steps 1-4 of the module docs on `frame`, the solves of steps 3 and 4 tried over `ranges` in order (the
+    /// first that solves wins; detection runs once; one budget for all): e.g. the default 10-30 deg index, then a
+    /// deeper catalog's 4-10 deg index, then 30-45 deg, for a frame whose FOV is not known. Errors only for bad
+    /// input: no range, [`Error::Shape`] for a camera of another size than the frame, and the solver's (an index
+    /// of another catalog, invalid `params` or optics); failing to solve is an outcome.
+    pub fn solve_ranges(
+        &mut self,
+        frame: &AnyFrame<'_>,
+        ranges: &[SearchRange<'_>],
+        params: &SolveParams,
+        should_stop: &mut dyn FnMut(usize) -> bool,
+        clock_s: Option<&dyn Fn() -> f64>,
+    ) -> Result<ImageSolve> {
         params.validate()?;
+        if ranges.is_empty() {
+            return Err(Error::invalid("ranges", "none", "at least one catalog, index and optics"));
+        }
         let now = || clock_s.map_or(0.0, |c| c());
-        if let Optics::Camera(c) = optics {
-            if (c.width_px() as usize, c.height_px() as usize) != (frame.width(), frame.height()) {
-                return Err(Error::Shape(format!(
-                    "the frame is {}x{} px, the camera {}x{} px",
-                    frame.width(),
-                    frame.height(),
-                    c.width_px(),
-                    c.height_px()
-                )));
+        for r in ranges {
+            if let Optics::Camera(c) = r.optics {
+                if (c.width_px() as usize, c.height_px() as usize) != (frame.width(), frame.height()) {
+                    return Err(Error::Shape(format!(
+                        "the frame is {}x{} px, the camera {}x{} px",
+                        frame.width(),
+                        frame.height(),
+                        c.width_px(),
+                        c.height_px()
+                    )));
+                }
             }
         }
         let mut t = now();
@@ -247,8 +278,21 @@ impl ImageSolver {
             self.xy_px.push([s.x_px, s.y_px]);
             self.sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
         }
-        let outcome =
-            self.solver.solve(catalog, index, &self.xy_px, Some(&self.sigma_px), optics, params, should_stop)?;
+        let mut outcome = SolveOutcome::NoMatch { tried: 0 };
+        for r in ranges {
+            outcome = self.solver.solve(
+                r.catalog,
+                r.index,
+                &self.xy_px,
+                Some(&self.sigma_px),
+                r.optics,
+                params,
+                should_stop,
+            )?;
+            if !matches!(outcome, SolveOutcome::NoMatch { .. }) {
+                break;
+            }
+        }
         lap(&mut solve_time_s);
         let (true, Some(frac), Some(crowded)) = (
             matches!(outcome, SolveOutcome::NoMatch { .. }),
@@ -275,15 +319,21 @@ impl ImageSolver {
         if self.iso_xy_px.len() < 4 {
             return done(Some(outcome), attempt, detect_time_s, solve_time_s);
         }
-        let second = self.solver.solve(
-            catalog,
-            index,
-            &self.iso_xy_px,
-            Some(&self.iso_sigma_px),
-            optics,
-            params,
-            should_stop,
-        )?;
+        let mut second = SolveOutcome::NoMatch { tried: 0 };
+        for r in ranges {
+            second = self.solver.solve(
+                r.catalog,
+                r.index,
+                &self.iso_xy_px,
+                Some(&self.iso_sigma_px),
+                r.optics,
+                params,
+                should_stop,
+            )?;
+            if !matches!(second, SolveOutcome::NoMatch { .. }) {
+                break;
+            }
+        }
         lap(&mut solve_time_s);
         if matches!(second, SolveOutcome::Solved(_)) {
             std::mem::swap(&mut self.xy_px, &mut self.iso_xy_px);

@@ -14,6 +14,6 @@ pub mod pattern;
 pub mod pattern_index;
 pub mod solver;
 
-pub use image_solver::{DetectionAttempt, ImageSolve, ImageSolveConfig, ImageSolver};
+pub use image_solver::{DetectionAttempt, ImageSolve, ImageSolveConfig, ImageSolver, SearchRange};
 pub use pattern_index::{IndexParams, PatternIndex, PatternRecord};
 pub use solver::{MatchedStar, Optics, OpticsSigma, Solution, SolveOutcome, SolveParams, Solver, binomial_tail};
