@@ -238,11 +238,10 @@ fn sigma_weights_are_used() {
         let SolveOutcome::Solved(s) = out else { panic!("{out:?}") };
         s.covariance_cam_rad2[(0, 0)]
     };
-    // Given sigmas are used, as a prior the fit's scatter rescales both ways (SIGMA_PRIOR_DOF): a sigma of 0.5 px
-    // on centroids scattered by 0.1-0.3 px is shrunk toward the scatter, one of 0.2 px nearly kept. So the ratio
-    // lies above the plain 0.2^2 / 0.5^2 = 0.16 (the rescaling) and well below 1 (the given sigmas count).
+    // Given sigmas are used: the covariance scales with sigma^2 (0.2 vs 0.5 px on centroids scattered by 0.1-0.3 px:
+    // the fit's residuals only ever inflate measured sigmas, and neither needs it here).
     let ratio = covariance_xx(0.2) / covariance_xx(0.5);
-    assert!(ratio > 0.2 && ratio < 0.8, "{ratio}");
+    assert!((ratio - 0.16).abs() < 0.02, "{ratio}");
 }
 
 /// Without per-star sigmas the solver's default (0.5 px) is only a placeholder, and the covariance is rescaled by

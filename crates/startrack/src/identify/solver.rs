@@ -66,7 +66,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::pattern::{EDGES, bin_of, pattern_geometry};
 use super::pattern_index::PatternIndex;
 use crate::attitude::pointing::{Pointing, pointing_from_cam_from_icrs};
-use crate::attitude::{quest_estimate, scaled_covariance};
+use crate::attitude::{quest_estimate, variance_factor};
 use crate::camera::{Camera, CameraParams, focal_length_px_from_fov};
 use crate::catalog::Catalog;
 use crate::error::{Error, Result};
@@ -378,6 +378,20 @@ pub const RANK_SLACK: usize = 6;
 /// Degrees of freedom given to per-star sigmas from the caller when the fit's residuals rescale the covariance
 /// (see [`crate::attitude::scaled_covariance`]).
 pub const SIGMA_PRIOR_DOF: f64 = 10.0;
+
+/// The factor the fit's own residuals put on a covariance (`chi2` over `nu` degrees of freedom): with no per-star
+/// sigmas given (the default is a placeholder) the a-posteriori variance factor both ways
+/// ([`variance_factor`] without a prior); with sigmas from a noise model, that factor against a prior of
+/// [`SIGMA_PRIOR_DOF`], but never below 1. Never shrinking measured sigmas matters because their errors are not
+/// uniform: on simulated frames detection's sigmas are right for bright stars and about 1.35 x too large for faint
+/// ones, so a fit dominated by faint stars has a chi-square below 1, and shrinking the covariance by it would make
+/// the bright stars, which carry the attitude, look better than they are (nominal frames: error / sigma RMS 1.35).
+/// NaN or not positive: 1.
+fn posterior_factor(chi2: f64, nu: f64, sigma_given: bool) -> f64 {
+    let f =
+        if sigma_given { variance_factor(chi2, nu, SIGMA_PRIOR_DOF).max(1.0) } else { variance_factor(chi2, nu, 0.0) };
+    if f.is_finite() && f > 0.0 { f } else { 1.0 }
+}
 
 /// The working geometry of the current solve.
 #[derive(Debug, Clone, Copy)]
@@ -1168,12 +1182,8 @@ impl Solver {
                     return Ok(None);
                 };
                 q = est.cam_from_icrs;
-                // Sigmas from the caller (detection): inflate only, when the fit scatters more than they say.
-                // No sigmas (the default is a placeholder): the fit's own scatter sets the scale, both ways.
-                // The fit's own residuals (inliers only) rescale the covariance both ways: fully when no sigmas were
-                // given (the default is a placeholder), against a prior of SIGMA_PRIOR_DOF when they were.
-                let prior_dof = if sigma_px.is_some() { SIGMA_PRIOR_DOF } else { 0.0 };
-                cov = scaled_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars, prior_dof);
+                cov = est.covariance_cam_rad2
+                    * posterior_factor(2.0 * est.loss, (2 * est.n_stars).saturating_sub(3) as f64, sigma_px.is_some());
                 // Robust scale of the residuals: for 2-D Gaussian errors the median residual is 1.177 sigma, so
                 // outliers (false stars on faint catalog stars) do not widen the next match radius.
                 self.resid.clear();
@@ -1350,8 +1360,8 @@ impl Solver {
             est = Some(e);
         }
         let Some(est) = est else { return true };
-        let prior_dof = if sigma_px.is_some() { SIGMA_PRIOR_DOF } else { 0.0 };
-        let p_half = scaled_covariance(&est.covariance_cam_rad2, est.loss, est.n_stars, prior_dof);
+        let p_half = est.covariance_cam_rad2
+            * posterior_factor(2.0 * est.loss, (2 * est.n_stars).saturating_sub(3) as f64, sigma_px.is_some());
         let d = (est.cam_from_icrs * q.inverse()).scaled_axis();
         let Some(inv) = (cov + p_half).try_inverse() else { return true };
         let chi2 = (d.transpose() * inv * d)[(0, 0)];
@@ -1379,8 +1389,7 @@ impl Solver {
         let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
         let n_par = if with_k1 { 5 } else { 4 };
         let inv = (n_obs > n_par).then(|| jtj.try_inverse()).flatten()?;
-        let prior_dof = if sigma_px.is_some() { SIGMA_PRIOR_DOF } else { 0.0 };
-        let factor = crate::attitude::variance_factor(chi2, (n_obs - n_par) as f64, prior_dof);
+        let factor = posterior_factor(chi2, (n_obs - n_par) as f64, sigma_px.is_some());
         let p: Matrix3<f64> = inv.fixed_view::<3, 3>(0, 0).into();
         (factor.is_finite() && factor > 0.0 && p.iter().all(|v| v.is_finite())).then(|| p * factor)
     }
