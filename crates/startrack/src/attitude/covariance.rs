@@ -121,10 +121,10 @@ pub fn scaled_covariance(
 
 /// The a-posteriori variance factor of a least-squares fit with chi-square `chi2` on `nu` degrees of freedom,
 /// the a-priori sigmas counting as `prior_dof` more: `s^2 = (chi2 + prior_dof) / (nu + prior_dof)`, times
-/// `n / (n - 2)` (`n = nu + prior_dof`, for `n > 2`): with an estimated scale the error over the reported sigma
-/// follows Student's t on `n` degrees of freedom, whose variance is `n / (n - 2)`, so the factor makes the reported
-/// covariance the error's variance (RMS of error / sigma 1) also for a fit of a handful of stars. 1 for an
-/// infinite prior; NaN for a negative or NaN prior.
+/// [`student_tail_factor`]`(nu + prior_dof)`: with an estimated scale the error over the reported sigma follows
+/// Student's t on `n = nu + prior_dof` degrees of freedom, whose tails are heavier than a Gaussian's; the factor
+/// makes the reported sigma cover the error out to the Gaussian's 3.29 sigma (a tail of 1e-3) also for a fit of a
+/// handful of stars. 1 for an infinite prior; NaN for a negative or NaN prior.
 pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
     if !(prior_dof >= 0.0) {
         return f64::NAN;
@@ -133,8 +133,23 @@ pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
         return 1.0;
     }
     let n = nu + prior_dof;
-    let t = if n > 2.0 { n / (n - 2.0) } else { 3.0 };
-    (chi2 + prior_dof) / n * t
+    (chi2 + prior_dof) / n * student_tail_factor(n)
+}
+
+/// `(t_n / z)^2` at the two-sided tail 1e-3 (`z` = 3.2905): the variance factor that makes a Gaussian of the
+/// estimated sigma reach as far as Student's t on `n` degrees of freedom there. Cornish-Fisher expansion to
+/// `1 / n^3` (within 1 % of the exact quantile for `n >= 7`); 9 below 2 degrees of freedom.
+pub fn student_tail_factor(n: f64) -> f64 {
+    if !(n >= 2.0) {
+        return 9.0;
+    }
+    let z = 3.290_526_731_491_926_f64;
+    let (z3, z5, z7) = (z.powi(3), z.powi(5), z.powi(7));
+    let t = z
+        + (z3 + z) / (4.0 * n)
+        + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * n * n)
+        + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * n * n * n);
+    (t / z).powi(2)
 }
 
 #[cfg(test)]
@@ -204,10 +219,17 @@ mod tests {
         let p = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 3.0));
         assert_eq!(reduced_chi_square(3.5, 5), 1.0);
         // nu = 7: the plain factor is 2 loss / 7; a prior of 7 dof halves the way to 1.
-        // (Each times Student's n / (n - 2): 7 / 5 and 14 / 12.)
-        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 0.0) - p * (4.0 * 1.4)).abs().max() < 1e-14);
-        assert!((scaled_covariance(&p, 3.5 * 0.25, 5, 0.0) - p * (0.25 * 1.4)).abs().max() < 1e-14);
-        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 7.0) - p * (2.5 * 14.0 / 12.0)).abs().max() < 1e-14);
+        // (Each times Student's tail factor on 7 and 14 degrees of freedom.)
+        let (t7, t14) = (student_tail_factor(7.0), student_tail_factor(14.0));
+        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 0.0) - p * (4.0 * t7)).abs().max() < 1e-14);
+        assert!((scaled_covariance(&p, 3.5 * 0.25, 5, 0.0) - p * (0.25 * t7)).abs().max() < 1e-14);
+        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 7.0) - p * (2.5 * t14)).abs().max() < 1e-14);
+        // The exact two-sided 1e-3 quantiles of Student's t (tables): 5.408 (7 dof), 4.140 (14), 3.460 (60).
+        for (n, t) in [(7.0, 5.408), (14.0, 4.140), (60.0, 3.460)] {
+            let want = (t / 3.290_526_731_491_926_f64).powi(2);
+            assert!((student_tail_factor(n) / want - 1.0).abs() < 0.02, "{n}: {} vs {want}", student_tail_factor(n));
+        }
+        assert!((student_tail_factor(1e9) - 1.0).abs() < 1e-8);
         assert_eq!(scaled_covariance(&p, 3.5 * 4.0, 5, f64::INFINITY), p);
         assert_eq!(scaled_covariance(&p, f64::NAN, 5, 0.0), p);
         assert_eq!(scaled_covariance(&p, 0.0, 5, 0.0), p);

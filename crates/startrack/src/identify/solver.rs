@@ -393,6 +393,50 @@ fn posterior_factor(chi2: f64, nu: f64, sigma_given: bool) -> f64 {
     if f.is_finite() && f > 0.0 { f } else { 1.0 }
 }
 
+/// The covariance a solution has if its most influential star were a false match: when leaving one star out
+/// grows the variance about some axis more than [`LEVERAGE_RATIO`] times (the roll of a cluster plus one outer
+/// star, a field with one star on the far side), the reported covariance gains that star's share,
+/// `cov + s (P_-i - P)` (`P` QUEST's information inverse, `P_-i` without star `i`, `s` the posterior scale
+/// `tr cov / tr P`); a star without which the attitude is not determined at all makes it infinite. The sigma gate
+/// then refuses what rests on one star alone; a solution whose every axis is held by several stars is unchanged.
+fn single_star_covariance(
+    catalog: &Catalog,
+    matches: &[MatchedStar],
+    q: &UnitQuaternion<f64>,
+    cov: &Matrix3<f64>,
+    sigma_px: Option<&[f64]>,
+    params: &SolveParams,
+    f: f64,
+) -> Matrix3<f64> {
+    let part = |m: &MatchedStar| -> Matrix3<f64> {
+        let b = q * catalog.v_icrs()[m.catalog_index];
+        let w = (f / sigma_px.map_or(params.default_sigma_px, |v| v[m.centroid_index])).powi(2);
+        (Matrix3::identity() - b * b.transpose()) * w
+    };
+    let info: Matrix3<f64> = matches.iter().map(part).sum();
+    let Some(p) = info.try_inverse() else { return *cov };
+    let scale = cov.trace() / p.trace();
+    let (mut worst, mut worst_p) = (1.0f64, None);
+    for m in matches {
+        let Some(p_i) = (info - part(m)).try_inverse().filter(|p_i| p_i.iter().all(|v| v.is_finite())) else {
+            return Matrix3::from_element(f64::INFINITY);
+        };
+        let growth = (0..3).map(|k| p_i[(k, k)] / p[(k, k)]).fold(0.0f64, f64::max);
+        if growth > worst {
+            worst = growth;
+            worst_p = Some(p_i);
+        }
+    }
+    match worst_p {
+        Some(p_i) if worst > LEVERAGE_RATIO && scale.is_finite() => cov + (p_i - p) * scale,
+        _ => *cov,
+    }
+}
+
+/// See [`single_star_covariance`]: a variance that grows more than this when one star is left out (its sigma
+/// doubles) makes that star's share part of the reported covariance.
+pub const LEVERAGE_RATIO: f64 = 4.0;
+
 /// The working geometry of the current solve.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
@@ -1269,6 +1313,7 @@ impl Solver {
         if !self.halves_agree(catalog, cam, &matches, &q, &cov, sigma_px, params, f) {
             return Ok(None);
         }
+        cov = single_star_covariance(catalog, &matches, &q, &cov, sigma_px, params, f);
         // Determined well enough to be called solved (a cluster, a few stars on one side: an honest covariance
         // can be too wide for any use; the search goes on).
         if !(cov[(0, 0)].max(cov[(1, 1)]).sqrt() <= params.max_sigma_cross_rad
