@@ -19,7 +19,12 @@
 //!    `crowded_max_detections` (global background), drop every detection with another within
 //!    `radius = frac * max(W, H)` (both members of a close pair go: a star beside clutter is lost, a cluster is
 //!    gone), and solve the brightest `detect.max_stars` isolated ones. The solver still verifies every candidate
-//!    against the whole catalog, so this changes what is tried, not what is accepted.
+//!    against the whole catalog, so this changes what is tried, not what is accepted. When more than
+//!    [`CROWDED_FIRST_FRACTION`] of the brightest `pattern_checking_stars` detections of step 1 have a neighbour
+//!    within that radius, the frame is clutter first: step 4 runs before step 3 (and step 3 only if it fails), so
+//!    a cluttered frame does not pay for every pattern of its clutter first.
+//!
+//! Steps 3 and 4 each try the given search ranges in order ([`ImageSolver::solve_ranges`]).
 //!
 //! The stop callback is shared by every solve of the call (one budget for the frame). The core reads no clock:
 //! a caller that wants the time spent in detection and in solving passes one (`clock_s`, seconds from any
@@ -278,29 +283,75 @@ impl ImageSolver {
             self.xy_px.push([s.x_px, s.y_px]);
             self.sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
         }
+        // A frame whose brightest detections are mostly packed together (lit foliage, city lights) is clutter
+        // first: the isolated detections are tried before the primary list, whose every pattern would be tried
+        // in vain first (tree.jpg: 30 ms of 27,000 patterns before the retry that solves it).
+        let crowded_first = self.cfg.crowded_isolation_radius_frac.is_some_and(|frac| {
+            let m = self.xy_px.len().min(params.pattern_checking_stars);
+            let radius_px = frac * frame.width().max(frame.height()) as f64;
+            mark_crowded(&self.xy_px[..m], radius_px, &mut self.order, &mut self.crowded_neighbour);
+            m >= 8 && self.crowded_neighbour.iter().filter(|&&c| c).count() as f64 > CROWDED_FIRST_FRACTION * m as f64
+        });
+        if crowded_first {
+            let (iso, dt, st) = self.isolated_attempt(frame, ranges, params, should_stop, &now)?;
+            detect_time_s += dt;
+            solve_time_s += st;
+            if let Some(o @ SolveOutcome::Solved(_)) = iso {
+                return done(Some(o), DetectionAttempt::Isolated, detect_time_s, solve_time_s);
+            }
+            let mut counted = 0.0; // already in dt and st: restart the lap clock without adding it again
+            lap(&mut counted);
+        }
+        let outcome = self.solve_over(ranges, false, params, should_stop)?;
+        lap(&mut solve_time_s);
+        if crowded_first || !matches!(outcome, SolveOutcome::NoMatch { .. }) {
+            return done(Some(outcome), attempt, detect_time_s, solve_time_s);
+        }
+        let (iso, dt, st) = self.isolated_attempt(frame, ranges, params, should_stop, &now)?;
+        detect_time_s += dt;
+        solve_time_s += st;
+        match iso {
+            Some(o @ SolveOutcome::Solved(_)) => done(Some(o), DetectionAttempt::Isolated, detect_time_s, solve_time_s),
+            _ => done(Some(outcome), attempt, detect_time_s, solve_time_s),
+        }
+    }
+
+    /// Solves the primary centroids (or, `isolated`, the isolated ones) over `ranges` in order until one does not
+    /// end in no match.
+    fn solve_over(
+        &mut self,
+        ranges: &[SearchRange<'_>],
+        isolated: bool,
+        params: &SolveParams,
+        should_stop: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<SolveOutcome> {
         let mut outcome = SolveOutcome::NoMatch { tried: 0 };
         for r in ranges {
-            outcome = self.solver.solve(
-                r.catalog,
-                r.index,
-                &self.xy_px,
-                Some(&self.sigma_px),
-                r.optics,
-                params,
-                should_stop,
-            )?;
+            let (xy, sigma) =
+                if isolated { (&self.iso_xy_px, &self.iso_sigma_px) } else { (&self.xy_px, &self.sigma_px) };
+            outcome = self.solver.solve(r.catalog, r.index, xy, Some(sigma), r.optics, params, should_stop)?;
             if !matches!(outcome, SolveOutcome::NoMatch { .. }) {
                 break;
             }
         }
-        lap(&mut solve_time_s);
-        let (true, Some(frac), Some(crowded)) = (
-            matches!(outcome, SolveOutcome::NoMatch { .. }),
-            self.cfg.crowded_isolation_radius_frac,
-            self.crowded.as_mut(),
-        ) else {
-            return done(Some(outcome), attempt, detect_time_s, solve_time_s);
+        Ok(outcome)
+    }
+
+    /// Step 4 of the module docs: detect up to `crowded_max_detections`, keep the isolated ones, solve them over
+    /// `ranges`. `None` when the retry is off or leaves fewer than 4; on a solve the isolated centroids become
+    /// [`ImageSolver::centroids`]. Returns the outcome and the seconds spent detecting and solving.
+    fn isolated_attempt(
+        &mut self,
+        frame: &AnyFrame<'_>,
+        ranges: &[SearchRange<'_>],
+        params: &SolveParams,
+        should_stop: &mut dyn FnMut(usize) -> bool,
+        now: &dyn Fn() -> f64,
+    ) -> Result<(Option<SolveOutcome>, f64, f64)> {
+        let (Some(frac), Some(crowded)) = (self.cfg.crowded_isolation_radius_frac, self.crowded.as_mut()) else {
+            return Ok((None, 0.0, 0.0));
         };
+        let t0 = now();
         crowded.detect_any_into(frame, &mut self.retry);
         let radius_px = frac * frame.width().max(frame.height()) as f64;
         self.crowded_xy_px.clear();
@@ -315,34 +366,23 @@ impl ImageSolver {
                 self.iso_sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
             }
         }
-        lap(&mut detect_time_s);
+        let t1 = now();
         if self.iso_xy_px.len() < 4 {
-            return done(Some(outcome), attempt, detect_time_s, solve_time_s);
+            return Ok((None, t1 - t0, 0.0));
         }
-        let mut second = SolveOutcome::NoMatch { tried: 0 };
-        for r in ranges {
-            second = self.solver.solve(
-                r.catalog,
-                r.index,
-                &self.iso_xy_px,
-                Some(&self.iso_sigma_px),
-                r.optics,
-                params,
-                should_stop,
-            )?;
-            if !matches!(second, SolveOutcome::NoMatch { .. }) {
-                break;
-            }
-        }
-        lap(&mut solve_time_s);
-        if matches!(second, SolveOutcome::Solved(_)) {
+        let outcome = self.solve_over(ranges, true, params, should_stop)?;
+        if matches!(outcome, SolveOutcome::Solved(_)) {
             std::mem::swap(&mut self.xy_px, &mut self.iso_xy_px);
             std::mem::swap(&mut self.sigma_px, &mut self.iso_sigma_px);
-            return done(Some(second), DetectionAttempt::Isolated, detect_time_s, solve_time_s);
         }
-        done(Some(outcome), attempt, detect_time_s, solve_time_s)
+        Ok((Some(outcome), t1 - t0, now() - t1))
     }
 }
+
+/// Share of the brightest `pattern_checking_stars` detections with a neighbour within the isolation radius above
+/// which a frame is treated as clutter first (its isolated detections tried before its primary list). Star fields
+/// at 10-30 deg have about a fifth (30 stars over a frame, 5 % of its side); foliage nearly all.
+pub const CROWDED_FIRST_FRACTION: f64 = 0.6;
 
 /// A detection's sigma, or `default_px` where it is not a usable number.
 fn usable_sigma(sigma_px: f64, default_px: f64) -> f64 {
