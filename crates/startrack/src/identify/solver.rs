@@ -353,7 +353,7 @@ pub fn ln_poisson_tail(lambda: f64, k: usize) -> f64 {
 
 /// Radius of the neighbourhood within which verification counts at most [`EVIDENCE_PLACE_CAP`] places, as a fraction
 /// of the frame's larger side (module docs, step 5).
-pub const EVIDENCE_SPREAD_FRAC: f64 = 0.1;
+pub const EVIDENCE_SPREAD_FRAC: f64 = 0.07;
 
 /// A catalog star takes part in verification only while fewer than this many brighter ones (or pattern
 /// centroids) lie within the [`EVIDENCE_SPREAD_FRAC`] neighbourhood: a cluster (the Pleiades) or a double star is
