@@ -19,10 +19,10 @@
 //!    `crowded_max_detections` (global background), drop every detection with another within
 //!    `radius = frac * max(W, H)` (both members of a close pair go: a star beside clutter is lost, a cluster is
 //!    gone), and solve the brightest `detect.max_stars` isolated ones. The solver still verifies every candidate
-//!    against the whole catalog, so this changes what is tried, not what is accepted. When more than
-//!    [`CROWDED_FIRST_FRACTION`] of the brightest `pattern_checking_stars` detections of step 1 have a neighbour
-//!    within that radius, the frame is clutter first: step 4 runs before step 3 (and step 3 only if it fails), so
-//!    a cluttered frame does not pay for every pattern of its clutter first.
+//!    against the whole catalog, so this changes what is tried, not what is accepted.  Step 3 runs first within
+//!    [`PRIMARY_PATTERN_BUDGET`] patterns; a frame not solved by then is more likely clutter, so step 4 runs, and
+//!    only if it fails does step 3 run again without the budget: a cluttered frame does not pay for every pattern
+//!    of its clutter first.
 //!
 //! Steps 3 and 4 each try the given search ranges in order ([`ImageSolver::solve_ranges`]).
 //!
@@ -283,37 +283,42 @@ impl ImageSolver {
             self.xy_px.push([s.x_px, s.y_px]);
             self.sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
         }
-        // A frame whose brightest detections are mostly packed together (lit foliage, city lights) is clutter
-        // first: the isolated detections are tried before the primary list, whose every pattern would be tried
-        // in vain first (tree.jpg: 30 ms of 27,000 patterns before the retry that solves it).
-        let crowded_first = self.cfg.crowded_isolation_radius_frac.is_some_and(|frac| {
-            let m = self.xy_px.len().min(params.pattern_checking_stars);
-            let radius_px = frac * frame.width().max(frame.height()) as f64;
-            mark_crowded(&self.xy_px[..m], radius_px, &mut self.order, &mut self.crowded_neighbour);
-            m >= 8 && self.crowded_neighbour.iter().filter(|&&c| c).count() as f64 > CROWDED_FIRST_FRACTION * m as f64
-        });
-        if crowded_first {
-            let (iso, dt, st) = self.isolated_attempt(frame, ranges, params, should_stop, &now)?;
-            detect_time_s += dt;
-            solve_time_s += st;
-            if let Some(o @ SolveOutcome::Solved(_)) = iso {
-                return done(Some(o), DetectionAttempt::Isolated, detect_time_s, solve_time_s);
-            }
-            let mut counted = 0.0; // already in dt and st: restart the lap clock without adding it again
-            lap(&mut counted);
-        }
-        let outcome = self.solve_over(ranges, false, params, should_stop)?;
+        // Step 3 first within a pattern budget: a frame that has not solved after PRIMARY_PATTERN_BUDGET patterns
+        // (real star fields solve within a few dozen) is more likely clutter, so step 4 runs first, and only if it
+        // fails does step 3 run again without the budget (tree.jpg: 27,000 patterns of lit foliage, then the
+        // isolated detections that solve it).
+        let mut patterns = 0usize;
+        let mut budget_spent = false;
+        let outcome = {
+            let mut limited = |tried: usize| {
+                patterns += 1;
+                if patterns > PRIMARY_PATTERN_BUDGET {
+                    budget_spent = true;
+                    return true;
+                }
+                should_stop(tried)
+            };
+            self.solve_over(ranges, false, params, &mut limited)?
+        };
         lap(&mut solve_time_s);
-        if crowded_first || !matches!(outcome, SolveOutcome::NoMatch { .. }) {
+        let deferred = budget_spent && matches!(outcome, SolveOutcome::Timeout { .. });
+        if !deferred && !matches!(outcome, SolveOutcome::NoMatch { .. }) {
             return done(Some(outcome), attempt, detect_time_s, solve_time_s);
         }
         let (iso, dt, st) = self.isolated_attempt(frame, ranges, params, should_stop, &now)?;
         detect_time_s += dt;
         solve_time_s += st;
-        match iso {
-            Some(o @ SolveOutcome::Solved(_)) => done(Some(o), DetectionAttempt::Isolated, detect_time_s, solve_time_s),
-            _ => done(Some(outcome), attempt, detect_time_s, solve_time_s),
+        if let Some(o @ SolveOutcome::Solved(_)) = iso {
+            return done(Some(o), DetectionAttempt::Isolated, detect_time_s, solve_time_s);
         }
+        if !deferred {
+            return done(Some(outcome), attempt, detect_time_s, solve_time_s);
+        }
+        let mut counted = 0.0; // already in dt and st: restart the lap clock without adding it again
+        lap(&mut counted);
+        let outcome = self.solve_over(ranges, false, params, should_stop)?;
+        lap(&mut solve_time_s);
+        done(Some(outcome), attempt, detect_time_s, solve_time_s)
     }
 
     /// Solves the primary centroids (or, `isolated`, the isolated ones) over `ranges` in order until one does not
@@ -379,10 +384,9 @@ impl ImageSolver {
     }
 }
 
-/// Share of the brightest `pattern_checking_stars` detections with a neighbour within the isolation radius above
-/// which a frame is treated as clutter first (its isolated detections tried before its primary list). Star fields
-/// at 10-30 deg have about a fifth (30 stars over a frame, 5 % of its side); foliage nearly all.
-pub const CROWDED_FIRST_FRACTION: f64 = 0.6;
+/// Patterns step 3 may try before step 4 is tried first (module docs): real frames solve within a few dozen, the
+/// synthetic hostile sets' p99 is about 500; a cluttered frame's list has tens of thousands.
+pub const PRIMARY_PATTERN_BUDGET: usize = 3000;
 
 /// A detection's sigma, or `default_px` where it is not a usable number.
 fn usable_sigma(sigma_px: f64, default_px: f64) -> f64 {
