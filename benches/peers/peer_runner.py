@@ -3,7 +3,7 @@
 ``python peer_runner.py tetra3rs|cedar SETS.npz`` prints JSON ``{"info": ..., "results": [...]}`` on stdout, one
 result per set: solved, wall-clock time of the solve call (seconds), RA/Dec/roll/FOV (degrees).
 
-``python peer_runner.py tetra3rs|cedar --images JOBS.json REPEAT TIMEOUT_S`` (used by ``real_frames_vs_peers.py``)
+``python peer_runner.py tetra3rs|tetra3rs_fast|cedar --images JOBS.json REPEAT TIMEOUT_S`` (used by ``real_frames_vs_peers.py``)
 solves whole frames instead: JOBS.json lists ``{"npy": grey frame, "fov_deg": estimate, "fov_max_error_deg": ...}``;
 each frame is solved once as a warm-up and then REPEAT times (once if the first timed run took over 2 s), the
 timed call going from the pixel array to the attitude (the peer's own star extraction + its solve, one thread).
@@ -65,17 +65,20 @@ def tetra3rs_solver():
     return solve, info
 
 
-def tetra3rs_image_solver(timeout_s: float):
-    """Frame -> attitude with tetra3rs: ``extract_centroids`` (defaults, one thread) then ``solve_from_centroids``."""
+def tetra3rs_image_solver(timeout_s: float, fast: bool = False):
+    """Frame -> attitude with tetra3rs: ``extract_centroids`` (defaults, one thread; ``fast``: its single-pass
+    ``extract_centroids_fast``, defaults) then ``solve_from_centroids``."""
     import tetra3rs
 
     db, info = tetra3rs_database()
-    info["extraction"] = "extract_centroids(image, threads=1), its defaults"
+    extract = tetra3rs.extract_centroids_fast if fast else tetra3rs.extract_centroids
+    info["extraction"] = "extract_centroids_fast(image), its defaults" if fast else \
+        "extract_centroids(image, threads=1), its defaults"
 
     def solve(img, fov, fov_err):
         h, w = img.shape
         t1 = time.perf_counter()
-        ex = tetra3rs.extract_centroids(img, threads=1)
+        ex = extract(img) if fast else extract(img, threads=1)
         r = db.solve_from_centroids(ex.centroids, fov_estimate_deg=fov, image_width=w, image_height=h,
                                     fov_max_error_deg=fov_err, solve_timeout_ms=int(timeout_s * 1e3))
         return tetra3rs_result(r, time.perf_counter() - t1)
@@ -136,7 +139,10 @@ def cedar_image_solver(timeout_s: float):
 
 def run_images(name: str, jobs_path: str, repeat: int, timeout_s: float) -> dict:
     """The ``--images`` mode (module docs)."""
-    solve, info = tetra3rs_image_solver(timeout_s) if name == "tetra3rs" else cedar_image_solver(timeout_s)
+    if name in ("tetra3rs", "tetra3rs_fast"):
+        solve, info = tetra3rs_image_solver(timeout_s, fast=name == "tetra3rs_fast")
+    else:
+        solve, info = cedar_image_solver(timeout_s)
     results = []
     for job in json.load(open(jobs_path)):
         img = np.load(job["npy"])

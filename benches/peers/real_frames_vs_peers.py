@@ -95,7 +95,7 @@ def run_ours(frames: list[tuple[str, np.ndarray, float, float]], repeat: int, ti
 
 
 def run_peer(name: str, jobs: Path, repeat: int, timeout_s: float) -> tuple[list[dict], dict]:
-    py = HERE / f".venv-{name}" / "bin" / "python"
+    py = HERE / f".venv-{name.split('_')[0]}" / "bin" / "python"  # tetra3rs_fast: tetra3rs's environment
     if not py.exists():
         raise SystemExit(f"{py} missing: run benches/peers/setup_envs.sh")
     r = subprocess.run([str(py), str(HERE / "peer_runner.py"), name, "--images", str(jobs), str(repeat),
@@ -131,7 +131,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=10.0, help="per solve, seconds")
     ap.add_argument("--fov-error", type=float, default=0.03, help="largest FOV error, fraction of the FOV")
-    ap.add_argument("--peers", nargs="*", default=["tetra3rs", "cedar"])
+    ap.add_argument("--peers", nargs="*", default=["tetra3rs", "tetra3rs_fast", "cedar"])
     ap.add_argument("--output", type=Path, default=ROOT / "benches/results/solver_real_frames_peers.json")
     args = ap.parse_args()
     from startrack.io.images import load_image
@@ -181,6 +181,7 @@ def main() -> int:
             "solved": len(ok),
             "within_30_arcsec_and_0p1_percent": len(within),
             "median_time_ms": 1e3 * float(np.median([r["time_s"] for r in per.values()])),
+            "p90_time_ms": 1e3 * float(np.percentile([r["time_s"] for r in per.values()], 90)),
             "median_time_solved_ms": 1e3 * float(np.median([r["time_s"] for r in ok])) if ok else None,
             "slowest_ms": 1e3 * max(r["time_s"] for r in per.values()),
             "slowest_frame": max(per, key=lambda n: per[n]["time_s"]),
@@ -190,7 +191,7 @@ def main() -> int:
     tl = list(report["tools"])
     report["median_time_ratios"] = {
         f"{tl[0]}_vs_{t}": {k: report["tools"][t][k] / report["tools"][tl[0]][k]
-                            for k in ("median_time_ms", "median_time_solved_ms")
+                            for k in ("median_time_ms", "p90_time_ms", "median_time_solved_ms")
                             if report["tools"][t][k] and report["tools"][tl[0]][k]}
         for t in tl[1:]}
     args.output.parent.mkdir(parents=True, exist_ok=True)
