@@ -545,3 +545,20 @@ def test_cli_solve_with_a_catalog_of_your_own_and_the_gain(tmp_path: Path, capsy
     assert "--gain" in capsys.readouterr().err
     assert cli_main(["solve", str(img), "--catalog", str(tmp_path / "none.stcat")]) == 2
     assert "no such catalog" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["cedar-contrib/hale_bopp.jpg", "cedar-contrib/pleiades.jpg",
+                                  "esa-tetra3/2019-07-29T204726_Alt60_Azi45_Try1.tiff"])
+def test_real_frame_outcome_does_not_depend_on_how_many_centroids_are_passed(name: str) -> None:
+    """Issue 11: verification compares catalog stars with centroids of compatible brightness at the frame's own
+    depth, so from 15 centroids up every count solves the frame to the reference (it was erratic: a frame solved
+    with 8 or 15 and not with 30 or 100)."""
+    rows = {r["file"]: r for r in _reference()}
+    if name not in rows:
+        pytest.skip("no sky-images")
+    from startrack.solve import solve_image
+
+    for m in (15, 30, 60, 100):
+        res = solve_image(SKY / name, max_centroids=m).result
+        assert res.solved and res.quaternion_xyzw is not None, f"{name}, {m} centroids: {res.status}"
+        assert reference_boresight_error_rad(res.quaternion_xyzw, rows[name]) < 30 * ARCSEC, f"{name}, {m}"
