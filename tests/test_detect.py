@@ -370,3 +370,27 @@ def test_real_frames_give_a_sensible_number_of_stars(path):
     # Real stars are round: most of the brightest 15 are not flagged elongated or at the edge.
     top = det.flags[:15]
     assert np.count_nonzero(top & (_core.FLAG_ELONGATED | _core.FLAG_EDGE)) <= 5
+
+
+def test_fortran_ordered_and_strided_frames_are_read_as_the_array_says() -> None:
+    """A Fortran-ordered array is contiguous but column-major: it is read in the array's own (row, column) order,
+    as is a strided view; a view claiming more than 100 Mpx is refused before any copy (no abort)."""
+    from startrack import _core
+    from startrack.camera import default_camera
+    from startrack.errors import InvalidParameterError
+    from startrack.simulate import simulate_frame
+
+    img = simulate_frame(default_camera(), np.array([0.1, 0.2, 0.3, 0.9]) / np.linalg.norm([0.1, 0.2, 0.3, 0.9]),
+                         seed=3).image
+    ref = _core.detect_stars(img)
+    assert len(ref.x_px) > 10
+    for variant in (np.asfortranarray(img), img[::-1, :][::-1, :], np.ascontiguousarray(img.T).T):
+        d = _core.detect_stars(variant)
+        assert np.array_equal(d.x_px, ref.x_px) and np.array_equal(d.y_px, ref.y_px)
+    t = _core.detect_stars(np.ascontiguousarray(img.T))  # the transposed frame: x and y swap
+    swapped = np.column_stack([t.y_px, t.x_px])
+    for x, y in zip(ref.x_px[:20], ref.y_px[:20]):
+        assert np.min(np.hypot(swapped[:, 0] - x, swapped[:, 1] - y)) < 1e-3
+    huge = np.broadcast_to(np.zeros(1, np.uint16), (100_000, 100_000))
+    with pytest.raises(InvalidParameterError, match="100 Mpx"):
+        _core.detect_stars(huge)

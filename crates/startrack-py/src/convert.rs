@@ -75,10 +75,17 @@ pub fn run_typed<T: Pixel + Element, R: Send>(
 ) -> PyResult<R> {
     let view = a.as_array();
     let (h, w) = view.dim();
+    if h.saturating_mul(w) > MAX_FRAME_PX {
+        return Err(InvalidParameterError::new_err(format!(
+            "invalid image of {h} x {w} pixels: at most {MAX_FRAME_PX} pixels (100 Mpx) are accepted"
+        )));
+    }
     let owned: Vec<T>;
-    let data: &[T] = match a.as_slice() {
-        Ok(s) => s,
-        Err(_) => {
+    // Only a C-ordered (row-major) buffer is used in place: a Fortran-ordered one is contiguous too, but its rows
+    // are the array's columns, so it (and any strided view) is copied in row-major order first.
+    let data: &[T] = match a.as_slice().ok().filter(|_| view.is_standard_layout()) {
+        Some(s) => s,
+        None => {
             owned = view.iter().copied().collect();
             &owned
         }
@@ -86,6 +93,9 @@ pub fn run_typed<T: Pixel + Element, R: Send>(
     let frame = Frame::contiguous(data, w, h).py()?;
     Ok(py.detach(move || f(frame)))
 }
+
+/// Largest frame the bindings accept, pixels (checked before any copy: a broadcast view can claim any size).
+pub const MAX_FRAME_PX: usize = 100_000_000;
 
 /// Runs `f` on `image` (a 2-D numpy array of uint8, uint16, float32 or float64) as a core frame, without the
 /// GIL: InvalidParameterError for another type or dtype, ShapeError for another number of dimensions.
