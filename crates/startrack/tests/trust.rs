@@ -12,7 +12,7 @@
 //! `cargo test -p startrack --release --test trust` runs the CI slice (2,000 trials); the full campaign is
 //! `STARTRACK_TRUST_TRIALS=100000 STARTRACK_TRUST_SEED=1 cargo test -p startrack --release --test trust -- \
 //! --ignored --nocapture campaign` (one line of summary, the worst trials with their seeds).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::neg_cmp_op_on_partial_ord, missing_docs)]
 
 mod common_identify;
 

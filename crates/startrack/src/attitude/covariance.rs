@@ -125,6 +125,7 @@ pub fn scaled_covariance(
 /// Student's t on `n = nu + prior_dof` degrees of freedom, whose tails are heavier than a Gaussian's; the factor
 /// makes the reported sigma cover the error out to the Gaussian's 3.29 sigma (a tail of 1e-3) also for a fit of a
 /// handful of stars. 1 for an infinite prior; NaN for a negative or NaN prior.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x >= 0)` also catches NaN
 pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
     if !(prior_dof >= 0.0) {
         return f64::NAN;
@@ -139,6 +140,7 @@ pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
 /// `(t_n / z)^2` at the two-sided tail 1e-3 (`z` = 3.2905): the variance factor that makes a Gaussian of the
 /// estimated sigma reach as far as Student's t on `n` degrees of freedom there. Cornish-Fisher expansion to
 /// `1 / n^3` (within 1 % of the exact quantile for `n >= 7`); 9 below 2 degrees of freedom.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(n >= 2)` also catches NaN
 pub fn student_tail_factor(n: f64) -> f64 {
     if !(n >= 2.0) {
         return 9.0;
