@@ -17,7 +17,7 @@
 //!    the image and catalog edges, twice), and must lie in the allowed range (with a camera: the edge sums must
 //!    agree to `pattern_tolerance`). QUEST on the four pairs gives an attitude; all four residuals must be below
 //!    the match radius (this rejects mirror images and near-misses in ratio space).
-//! 5. **Verification against the catalog, at the frame's depth** ([`Solver::evidence`]). The catalog stars imaged
+//! 5. **Verification against the catalog, at the frame's depth** (`Solver::evidence`). The catalog stars imaged
 //!    at that attitude are taken brightest first, skipping any with [`EVIDENCE_PLACE_CAP`] brighter evidence
 //!    stars or pattern centroids within [`EVIDENCE_SPREAD_FRAC`] of the frame's side (a cluster or a double star is
 //!    one place on the sky, so it cannot hold a solution up alone; a rotation about a cluster that keeps its
@@ -35,14 +35,20 @@
 //! 6. **Robust refinement.** Every centroid is matched to the nearest imaged catalog star (all of them, not only
 //!    the evidence stars; every centroid given, up to `max_centroids`) within `r`, then within `max(5 rms, 1.5 px)`.
 //!    Each round drops the matches whose residual exceeds `outlier_gate_sigma` times their own sigma times the
-//!    robust scale of all normalised residuals ([`Solver::gate`]; a hot pixel beside a faint star or a false source
+//!    robust scale of all normalised residuals (`Solver::gate`; a hot pixel beside a faint star or a false source
 //!    on a missing star's place leaves the fit); the focal length (FOV mode) is re-estimated by least squares and
-//!    QUEST is solved again on the inliers with `sigma = sigma_px / F`. The covariance is QUEST's scaled by the
-//!    inliers' reduced chi-square both ways, against a prior of [`SIGMA_PRIOR_DOF`] when sigmas were given
-//!    ([`crate::attitude::scaled_covariance`]). In FOV mode with at least [`MIN_MATCHES_FOR_K1`] matches, a second
-//!    round also fits the radial distortion `k1` (`x = c + F u (1 + k1 |u|^2)`, `u` normalised) and keeps it only
-//!    when it at least halves the RMS pixel residual (a weakly determined `k1` fitted to noise would move `F` and
-//!    the boresight). The FOV reported is the angle between the rays of opposite edge midpoints through that model.
+//!    QUEST is solved again on the inliers with `sigma = sigma_px / F`. In FOV mode with at least
+//!    [`MIN_MATCHES_FOR_K1`] matches, a second round also fits the radial distortion `k1`
+//!    (`x = c + F u (1 + k1 |u|^2)`, `u` normalised) and keeps it only when it at least halves the RMS pixel
+//!    residual (a weakly determined `k1` fitted to noise would move `F` and the boresight). The FOV reported is the
+//!    angle between the rays of opposite edge midpoints through that model.
+//! 7. **Covariance and the last checks.** QUEST's covariance (camera mode) or the rotation block of the joint
+//!    (rotation, `F`, `k1`) fit's weighted inverse normal matrix (FOV mode), times `posterior_factor` (the
+//!    inliers' variance factor with Student's tail: both ways without sigmas, never below 1 against a prior of
+//!    [`SIGMA_PRIOR_DOF`] with them). Then: the fit of the better half must agree with the whole
+//!    (`Solver::halves_agree`); a star that alone holds an axis adds its share (`single_star_covariance`); a
+//!    1-sigma above `max_sigma_cross_rad` / `max_sigma_roll_rad` is not a solution; the evidence test again at the
+//!    refined attitude. Any failure sends the search on to the next candidate.
 //!
 //! Budget: `should_stop` is called before every pattern (with the number of candidates tried so far); when it
 //! returns true the solve ends with [`SolveOutcome::Timeout`]. The closure keeps the core free of clocks, so tests
@@ -366,7 +372,7 @@ pub const EVIDENCE_PLACE_CAP: usize = 3;
 pub const CONCLUSIVE_MARGIN: f64 = 1e-12;
 
 /// Largest `d^T (P + P_h)^-1 d` between the whole refined fit and the fit to its better half (3 degrees of freedom;
-/// see [`Solver::halves_agree`]).
+/// see `Solver::halves_agree`).
 pub const HALVES_CHI2_MAX: f64 = 30.0;
 
 /// Verification orders this many of the brightest imaged stars first (the rest only when the scan reaches them).
@@ -433,7 +439,7 @@ fn single_star_covariance(
     }
 }
 
-/// See [`single_star_covariance`]: a variance that grows more than this when one star is left out (its sigma
+/// See `single_star_covariance`: a variance that grows more than this when one star is left out (its sigma
 /// doubles) makes that star's share part of the reported covariance.
 pub const LEVERAGE_RATIO: f64 = 4.0;
 
