@@ -389,9 +389,10 @@ pub const SIGMA_PRIOR_DOF: f64 = 10.0;
 /// sigmas given (the default is a placeholder) the a-posteriori variance factor both ways
 /// ([`variance_factor`] without a prior); with sigmas from a noise model, that factor against a prior of
 /// [`SIGMA_PRIOR_DOF`], but never below 1. Never shrinking measured sigmas matters because their errors are not
-/// uniform: on simulated frames detection's sigmas are right for bright stars and about 1.35 x too large for faint
-/// ones, so a fit dominated by faint stars has a chi-square below 1, and shrinking the covariance by it would make
-/// the bright stars, which carry the attitude, look better than they are (nominal frames: error / sigma RMS 1.35).
+/// uniform: on simulated frames detection's sigmas are right for bright stars and conservative for faint ones, so a
+/// fit dominated by faint stars has a chi-square below 1, and shrinking the covariance by it made the bright stars,
+/// which carry the attitude, look better than they are (nominal frames: attitude error / sigma RMS 1.35 both ways,
+/// 1.07 with the floor; docs/trust.md, section 4).
 /// NaN or not positive: 1.
 fn posterior_factor(chi2: f64, nu: f64, sigma_given: bool) -> f64 {
     let f =
