@@ -58,3 +58,14 @@ def test_user_mistakes_are_one_line_and_status_2(argv: list[str], fragment: str,
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("startrack: error:") and "\n" not in err and fragment in err
+
+
+def test_a_broken_pipe_exits_quietly() -> None:
+    """``startrack ... | head -1``: the reader closes the pipe early; no traceback and no error line."""
+    import subprocess
+    import sys
+
+    cmd = f"{sys.executable} -m startrack.cli.main stars --ra-deg 83.8 --dec-deg -5.4 --roll-deg 0 | head -c 10"
+    r = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd} > /dev/null"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.stderr == "", r.stderr

@@ -8,6 +8,7 @@ line ``startrack: error: ...`` on stderr and exits with status 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -32,6 +33,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
+    except BrokenPipeError:
+        # The reader went away (`startrack ... | head`): nothing to say. Point stdout at /dev/null so that the
+        # interpreter's final flush does not raise again, and exit as a process killed by SIGPIPE would.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except (StartrackError, OSError) as err:
         print(f"startrack: error: {err}", file=sys.stderr)
         return 2
