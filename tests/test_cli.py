@@ -69,3 +69,23 @@ def test_a_broken_pipe_exits_quietly() -> None:
     r = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd} > /dev/null"], capture_output=True, text=True,
                        timeout=120)
     assert r.stderr == "", r.stderr
+
+
+def test_a_header_claiming_a_huge_frame_is_refused_before_decoding(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """A 20,000 x 20,000 PNG (small on disk) and a FITS header claiming 100,000 x 100,000 pixels: one error line
+    naming the file and the limit, exit 2, no traceback and no attempt to decode."""
+    import numpy as np
+    from astropy.io import fits
+    from PIL import Image
+
+    png = tmp_path / "huge.png"
+    Image.new("L", (20_000, 20_000)).save(png)
+    hdr = fits.Header()
+    hdr["SIMPLE"], hdr["BITPIX"], hdr["NAXIS"], hdr["NAXIS1"], hdr["NAXIS2"] = True, 16, 2, 100_000, 100_000
+    fit = tmp_path / "huge.fits"
+    fit.write_bytes(hdr.tostring().encode() + np.zeros(2880, np.uint8).tobytes())
+    for path in (png, fit):
+        for cmd in (["detect", str(path)], ["solve", str(path)]):
+            assert main(cmd) == 2
+            err = capsys.readouterr().err
+            assert str(path) in err and "100 Mpx" in err, err

@@ -97,6 +97,7 @@ class Camera:
 
 # ---- catalog --------------------------------------------------------------------------------------------------
 
+MAX_FRAME_PX: int
 CATALOG_MAGIC: bytes
 CATALOG_FORMAT_VERSION: int
 CATALOG_HEADER_SIZE: int

@@ -21,6 +21,7 @@ mod track;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_FRAME_PX", convert::MAX_FRAME_PX)?;
     errors::register(m)?;
     camera::register(m)?;
     catalog::register(m)?;

@@ -116,12 +116,26 @@ def _saturation(a: npt.NDArray[np.generic]) -> float | None:
     return None
 
 
+def _check_size(path: Path, width_px: int, height_px: int) -> None:
+    """Refuses a frame larger than the core accepts (``startrack._core.MAX_FRAME_PX``, 100 Mpx), from its header,
+    before any pixel is decoded: a small file can claim a huge image."""
+    from startrack._core import MAX_FRAME_PX
+
+    if width_px * height_px > MAX_FRAME_PX:
+        raise ImageFileError(f"{path}: the header claims {width_px} x {height_px} pixels; at most {MAX_FRAME_PX} "
+                             "(100 Mpx) are read")
+
+
 def _load_fits(path: Path) -> LoadedImage:
     from astropy.io import fits
 
     try:
         with fits.open(path, memmap=False) as hdul:
             for hdu in hdul:
+                ndim = int(hdu.header.get("NAXIS", 0) or 0)
+                naxis = [int(hdu.header.get(f"NAXIS{k}", 0) or 0) for k in range(1, ndim + 1)]
+                if len(naxis) >= 2:
+                    _check_size(path, naxis[0], int(np.prod(naxis[1:])))
                 data = hdu.data
                 if data is None or not hasattr(data, "ndim") or data.ndim < 2:
                     continue
@@ -146,6 +160,7 @@ def _load_pillow(path: Path, fmt: str) -> LoadedImage:
 
     try:
         with Image.open(path) as im:
+            _check_size(path, *im.size)
             im.load()
             mode = im.mode
             if mode == "P":
@@ -161,8 +176,12 @@ def _load_pillow(path: Path, fmt: str) -> LoadedImage:
                 im = im.convert("RGBA")
                 mode = "RGBA"
             a = np.array(im)
+    except ImageFileError:
+        raise
     except UnidentifiedImageError as err:
         raise ImageFileError(f"{path}: not a readable {fmt.upper()} image ({err})") from err
+    except Image.DecompressionBombError as err:  # Pillow refuses at open, before our own check can see the size
+        raise ImageFileError(f"{path}: the header claims too many pixels; at most 100 Mpx are read ({err})") from err
     except (OSError, ValueError) as err:
         raise ImageFileError(f"{path}: cannot read: {err}") from err
     channels = {"L": 1, "I": 1, "F": 1, "LA": 1, "RGB": 3, "RGBA": 3, "RGBX": 3}.get(mode)
