@@ -71,6 +71,7 @@ def test_a_broken_pipe_exits_quietly() -> None:
     assert r.stderr == "", r.stderr
 
 
+@pytest.mark.filterwarnings("ignore:File may have been truncated")
 def test_a_header_claiming_a_huge_frame_is_refused_before_decoding(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     """A 20,000 x 20,000 PNG (small on disk) and a FITS header claiming 100,000 x 100,000 pixels: one error line
     naming the file and the limit, exit 2, no traceback and no attempt to decode."""
