@@ -90,3 +90,36 @@ def test_a_header_claiming_a_huge_frame_is_refused_before_decoding(tmp_path, cap
             assert main(cmd) == 2
             err = capsys.readouterr().err
             assert str(path) in err and "100 Mpx" in err, err
+
+
+def test_bad_files_and_options_are_one_line_and_exit_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Issue 12's causes of tracebacks: a non-UTF-8 centroid CSV, a deeply nested camera TOML, garbage and
+    object-dtype .npy frames in a track folder, integers that do not fit the core, a date that is not one."""
+    import numpy as np
+
+    frame = tmp_path / "frame.fits"
+    assert main(["simulate", "--random", "--seed", "3", "-o", str(frame)]) == 0
+    capsys.readouterr()
+    csv_bad = tmp_path / "bad.csv"
+    csv_bad.write_bytes(b"x_px,y_px\n\xff\xfe1,2\n")
+    toml_deep = tmp_path / "deep.toml"
+    toml_deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    npy = tmp_path / "frames"
+    npy.mkdir()
+    (npy / "a.npy").write_bytes(b"not a numpy file at all")
+    np.save(npy / "b.npy", np.array([{"x": 1}, None], dtype=object), allow_pickle=True)
+    cases = [
+        (["solve", "--centroids", str(csv_bad), "--fov-deg", "15", "--width-px", "1024", "--height-px", "1024"],
+         "UTF-8"),
+        (["solve", str(frame), "--camera", str(toml_deep)], "nested"),
+        (["track", str(npy)], ".npy"),
+        (["solve", str(frame), "--max-centroids", "-5"], "--max-centroids"),
+        (["solve", "--centroids", str(csv_bad), "--fov-deg", "15", "--width-px", "10000000000000", "--height-px", "9"],
+         "--width-px"),
+        (["detect", str(frame), "--local-background", "100000000000000000000"], "--local-background"),
+        (["track", "--scenario", "zenith", "--frames", "3", "--start-utc", "not-a-date"], "start_utc"),
+    ]
+    for argv, word in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and word in err, (argv, err)

@@ -296,6 +296,8 @@ def load_camera(path: str | PathLike[str]) -> CameraDescription:
         raise InvalidParameterError(f"{p}: not a valid TOML file: {e}") from e
     except UnicodeDecodeError as e:
         raise InvalidParameterError(f"{p}: not a valid TOML file (not UTF-8): {e}") from e
+    except RecursionError:
+        raise InvalidParameterError(f"{p}: not a camera file: its tables or arrays are nested too deeply") from None
     return description_from_dict(doc, source=str(p))
 
 

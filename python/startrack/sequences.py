@@ -138,6 +138,13 @@ class SeriesParams:
             raise InvalidParameterError(f"invalid latitude_deg = {self.latitude_deg!r}: must be in [-90, 90]")
         if not (math.isfinite(self.pressure_hpa) and self.pressure_hpa >= 0):
             raise InvalidParameterError(f"invalid pressure_hpa = {self.pressure_hpa!r}: must be finite and >= 0")
+        try:
+            from astropy.time import Time
+
+            Time(self.start_utc, scale="utc")
+        except (ValueError, TypeError):
+            raise InvalidParameterError(f"invalid start_utc = {self.start_utc!r}: must be an ISO time, e.g. "
+                                        "2026-03-20T06:00:00") from None
 
 
 @dataclass(frozen=True)

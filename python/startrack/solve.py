@@ -235,8 +235,13 @@ def read_centroids_csv(path: str | os.PathLike[str]) -> CentroidList:
     value that is not a number.
     """
     p = Path(path)
-    with p.open(newline="") as fh:
-        rows = [r for r in csv.reader(line for line in fh if not line.lstrip().startswith("#")) if r]
+    try:
+        with p.open(newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(line for line in fh if not line.lstrip().startswith("#")) if r]
+    except UnicodeDecodeError as e:
+        raise UsageError(f"{p}: not a UTF-8 text (CSV) file: {e}") from None
+    except csv.Error as e:
+        raise UsageError(f"{p}: not a readable CSV file: {e}") from None
     if not rows:
         raise UsageError(f"{p}: empty centroid file")
     header = [h.strip() for h in rows[0]]

@@ -71,10 +71,10 @@ def write_overlay(path: Path, pixels: np.ndarray, det: _core.Detections) -> None
 def run(args: argparse.Namespace) -> int:
     if args.overlay is not None and args.overlay.exists() and not args.force:
         raise UsageError(f"{args.overlay} exists; add --force to replace it")
-    if args.local_background < 0:
-        raise UsageError(f"--local-background must be >= 0, got {args.local_background}")
-    if args.max_stars < 1:
-        raise UsageError(f"--max-stars must be >= 1, got {args.max_stars}")
+    if not (args.local_background == 0 or 8 <= args.local_background <= 1 << 20):
+        raise UsageError(f"--local-background must be 0 (off) or a cell of 8..=1048576 px, got {args.local_background}")
+    if not 1 <= args.max_stars <= 1_000_000:
+        raise UsageError(f"--max-stars must be an integer in 1..=1000000, got {args.max_stars}")
     from startrack.camera import load_camera
 
     gain = gain_from(args, load_camera(args.camera) if args.camera is not None else None)

@@ -93,6 +93,16 @@ def run(args: argparse.Namespace) -> int:
         wcs_header,
     )
 
+    import math
+
+    for name, v, lo, hi in (("--max-centroids", args.max_centroids, 4, 100_000),
+                            ("--width-px", args.width_px, 1, 1_000_000), ("--height-px", args.height_px, 1, 1_000_000)):
+        if v is not None and not lo <= v <= hi:
+            raise UsageError(f"{name} must be an integer in {lo}..={hi}, got {v}")
+    for name, fv in (("--timeout-s", args.timeout_s), ("--fov-deg", args.fov_deg),
+                     ("--fov-max-error-deg", args.fov_max_error_deg)):
+        if fv is not None and not (math.isfinite(fv) and fv >= 0):
+            raise UsageError(f"{name} must be a finite number >= 0, got {fv}")
     inputs = [("image", p) for p in args.images] + [("centroids", p) for p in args.centroids]
     if not inputs:
         raise UsageError("nothing to solve: give IMAGE files or --centroids FILE.csv")

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from startrack.cli.sensor_options import add_sensor_options, gain_from
-from startrack.errors import InvalidParameterError
+from startrack.errors import ImageFileError, InvalidParameterError
 
 IMAGE_SUFFIXES = (".fits", ".fit", ".fts", ".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".npy")
 
@@ -156,7 +156,16 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
 
     def image(k: int) -> np.ndarray:
         f = files[k]
-        return np.load(f) if f.suffix.lower() == ".npy" else np.asarray(read_image(f))
+        if f.suffix.lower() != ".npy":
+            return np.asarray(read_image(f))
+        try:
+            a = np.load(f, allow_pickle=False)
+        except (ValueError, OSError, EOFError) as e:
+            raise ImageFileError(f"{f}: not a readable .npy array: {e}") from None
+        if not (isinstance(a, np.ndarray) and a.ndim == 2 and a.dtype.kind in "uif"):
+            raise ImageFileError(f"{f}: a frame must be a 2-D numeric array, got {getattr(a, 'dtype', type(a))} "
+                                 f"of shape {getattr(a, 'shape', '?')}")
+        return a
 
     return sequences.track_frames(tracker, params, image, None, progress=progress)
 
