@@ -11,7 +11,7 @@ use rand::RngExt;
 use rand::seq::SliceRandom;
 use startrack::Error;
 use startrack::identify::{
-    IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver, binomial_tail,
+    IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver, ln_poisson_tail,
 };
 use startrack::units::{ARCSEC, DEG, angle_between};
 
@@ -270,14 +270,19 @@ fn covariance_follows_the_scatter_without_sigmas() {
 }
 
 #[test]
-fn binomial_tail_values() {
-    assert_eq!(binomial_tail(10, 0.3, 0), 1.0);
-    assert_eq!(binomial_tail(10, 0.3, 11), 0.0);
-    assert!((binomial_tail(10, 0.5, 10) - 0.5f64.powi(10)).abs() < 1e-18);
-    // P(X >= 2), n = 3, p = 0.2: 3 * 0.04 * 0.8 + 0.008 = 0.104.
-    assert!((binomial_tail(3, 0.2, 2) - 0.104).abs() < 1e-15);
-    let p: f64 = (0..=20).map(|k| binomial_tail(20, 0.1, k) - binomial_tail(20, 0.1, k + 1)).sum();
-    assert!((p - 1.0).abs() < 1e-12);
+fn poisson_tail_values() {
+    assert_eq!(ln_poisson_tail(0.3, 0), 0.0);
+    assert_eq!(ln_poisson_tail(0.0, 2), f64::NEG_INFINITY);
+    // P(X >= 1) = 1 - e^-lambda; P(X >= 2) = 1 - e^-l (1 + l).
+    let l: f64 = 0.05;
+    assert!((ln_poisson_tail(l, 1).exp() / (1.0 - (-l).exp()) - 1.0).abs() < 1e-12);
+    assert!((ln_poisson_tail(l, 2).exp() / (1.0 - (-l).exp() * (1.0 + l)) - 1.0).abs() < 1e-9);
+    // Deep tails in logs, against the direct sum of terms: lambda 1e-3, k 12.
+    let direct: f64 =
+        (12..40).map(|k| (-1e-3f64).exp() * 1e-3f64.powi(k) / (1..=k).map(f64::from).product::<f64>()).sum();
+    assert!((ln_poisson_tail(1e-3, 12) - direct.ln()).abs() < 1e-9);
+    // Never above 1, also when lambda exceeds k.
+    assert!(ln_poisson_tail(30.0, 3) <= 0.0 && ln_poisson_tail(30.0, 3) > -1e-9);
 }
 
 #[test]

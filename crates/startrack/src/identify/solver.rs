@@ -300,37 +300,6 @@ fn for_near_in(grid: &Grid, head: &[u32], next: &[u32], outside: &[u32], p: [f64
     }
 }
 
-/// `P(X >= k)` for `X ~ Binomial(n, p)`.
-pub fn binomial_tail(n: usize, p: f64, k: usize) -> f64 {
-    if k == 0 {
-        return 1.0;
-    }
-    if k > n {
-        return 0.0;
-    }
-    if p >= 1.0 {
-        return 1.0;
-    }
-    if p <= 0.0 {
-        return 0.0;
-    }
-    // Terms from i = k upward, starting from the log of the first one.
-    let q = 1.0 - p;
-    let mut log_c = 0.0; // log C(n, k)
-    for i in 0..k {
-        log_c += ((n - i) as f64).ln() - ((i + 1) as f64).ln();
-    }
-    let mut term = (log_c + k as f64 * p.ln() + (n - k) as f64 * q.ln()).exp();
-    let mut sum = 0.0;
-    for i in k..=n {
-        sum += term;
-        if i < n {
-            term *= (n - i) as f64 / (i + 1) as f64 * p / q;
-        }
-    }
-    sum.min(1.0)
-}
-
 /// `ln P(X >= k)` for `X ~ Poisson(lambda)` (0 for `k = 0`; `-inf` for `lambda = 0 < k`). The tail of a sum of
 /// independent rare events with mean `lambda`: an upper bound on the binomial and Poisson-binomial tails of the
 /// same mean in the range used here (`lambda < k`), so a false-match probability computed with it is conservative.
