@@ -394,3 +394,24 @@ def test_fortran_ordered_and_strided_frames_are_read_as_the_array_says() -> None
     huge = np.broadcast_to(np.zeros(1, np.uint16), (100_000, 100_000))
     with pytest.raises(InvalidParameterError, match="100 Mpx"):
         _core.detect_stars(huge)
+
+
+def test_negative_counts_are_typed_errors_naming_the_argument() -> None:
+    """A negative count is an InvalidParameterError naming the argument (it was an untyped OverflowError)."""
+    from startrack import _core
+    from startrack.errors import InvalidParameterError
+    from startrack.solve import default_solver
+
+    img = np.zeros((64, 64), np.uint16)
+    s = default_solver()
+    cases = [
+        ("max_stars", lambda: _core.detect_stars(img, max_stars=-5)),
+        ("roi_px", lambda: _core.detect_stars(img, roi_px=-9)),
+        ("max_centroids", lambda: s.solve_image(img, max_centroids=-5)),
+        ("max_candidates", lambda: s.solve(np.zeros((5, 2)), width_px=10, height_px=10, fov_estimate_deg=10.0,
+                                           max_candidates=-1)),
+        ("width_px", lambda: s.solve(np.zeros((5, 2)), width_px=-1, height_px=10, fov_estimate_deg=10.0)),
+    ]
+    for name, call in cases:
+        with pytest.raises(InvalidParameterError, match=name):
+            call()

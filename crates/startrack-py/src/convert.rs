@@ -94,6 +94,17 @@ pub fn run_typed<T: Pixel + Element, R: Send>(
     Ok(py.detach(move || f(frame)))
 }
 
+/// A count argument given as a Python int: `InvalidParameterError` naming it when negative (a `usize` parameter
+/// would raise an untyped `OverflowError` without the name).
+pub fn count(name: &str, v: i64) -> PyResult<usize> {
+    usize::try_from(v).map_err(|_| InvalidParameterError::new_err(format!("invalid {name} = {v}: must be >= 0")))
+}
+
+/// [`count`] for an optional argument.
+pub fn opt_count(name: &str, v: Option<i64>) -> PyResult<Option<usize>> {
+    v.map(|v| count(name, v)).transpose()
+}
+
 /// Largest frame the bindings accept, pixels (checked before any copy: a broadcast view can claim any size).
 pub const MAX_FRAME_PX: usize = 100_000_000;
 

@@ -21,7 +21,7 @@ use startrack::units::{ARCSEC, DEG};
 
 use crate::camera::PyCamera;
 use crate::catalog::PyCatalog;
-use crate::convert::{points_to_numpy, quaternion_to_numpy, with_image};
+use crate::convert::{count, opt_count, points_to_numpy, quaternion_to_numpy, with_image};
 use crate::errors::{IntoPyResult, InvalidParameterError, ShapeError};
 
 /// The pattern index of a catalog for an FOV range (file format and algorithm in docs/identify.md).
@@ -269,26 +269,26 @@ impl PySolver {
     fn new(
         catalog: Py<PyCatalog>,
         index: Py<PyPatternIndex>,
-        pattern_checking_stars: usize,
+        pattern_checking_stars: i64,
         pattern_tolerance: f64,
         match_radius_frac: f64,
         false_match_threshold: f64,
         brightness_rank_factor: f64,
         outlier_gate_sigma: f64,
-        max_centroids: usize,
+        max_centroids: i64,
         default_sigma_px: f64,
         mag_limit_v: f64,
         max_sigma_cross_arcsec: f64,
         max_sigma_roll_arcsec: f64,
     ) -> PyResult<Self> {
         let params = SolveParams {
-            pattern_checking_stars,
+            pattern_checking_stars: count("pattern_checking_stars", pattern_checking_stars)?,
             pattern_tolerance,
             match_radius_frac,
             false_match_threshold,
             brightness_rank_factor,
             outlier_gate_sigma,
-            max_centroids,
+            max_centroids: count("max_centroids", max_centroids)?,
             default_sigma_px,
             mag_limit_v,
             max_candidates: usize::MAX,
@@ -320,8 +320,8 @@ impl PySolver {
         fov_estimate_deg: Option<f64>,
         fov_max_error_deg: f64,
         timeout_s: Option<f64>,
-        max_candidates: Option<usize>,
-        max_centroids: usize,
+        max_candidates: Option<i64>,
+        max_centroids: i64,
         saturation_dn: Option<f64>,
         gain_e_per_dn: Option<f64>,
         also: Option<Vec<Py<PySolver>>>,
@@ -332,7 +332,12 @@ impl PySolver {
         let also = also.unwrap_or_default();
         let params = self.params_with(timeout_s, max_candidates)?;
         let cfg = ImageSolveConfig {
-            detect: DetectConfig { max_stars: max_centroids, saturation_dn, gain_e_per_dn, ..DetectConfig::default() },
+            detect: DetectConfig {
+                max_stars: count("max_centroids", max_centroids)?,
+                saturation_dn,
+                gain_e_per_dn,
+                ..DetectConfig::default()
+            },
             ..ImageSolveConfig::default()
         };
         cfg.validate().py()?;
@@ -397,14 +402,23 @@ impl PySolver {
         py: Python<'_>,
         xy_px: PyArrayLike2<'_, f64, AllowTypeChange>,
         camera: Option<&PyCamera>,
-        width_px: Option<u32>,
-        height_px: Option<u32>,
+        width_px: Option<i64>,
+        height_px: Option<i64>,
         fov_estimate_deg: Option<f64>,
         fov_max_error_deg: f64,
         sigma_px: Option<SigmaArg<'_>>,
         timeout_s: Option<f64>,
-        max_candidates: Option<usize>,
+        max_candidates: Option<i64>,
     ) -> PyResult<PySolveResult> {
+        let frame_side = |name: &str, v: Option<i64>| -> PyResult<Option<u32>> {
+            v.map(|v| {
+                u32::try_from(v).map_err(|_| {
+                    InvalidParameterError::new_err(format!("invalid {name} = {v}: must be in 0..=4294967295"))
+                })
+            })
+            .transpose()
+        };
+        let (width_px, height_px) = (frame_side("width_px", width_px)?, frame_side("height_px", height_px)?);
         let view = xy_px.as_array();
         if view.ncols() != 2 && !view.is_empty() {
             return Err(ShapeError::new_err(format!("xy_px must have shape (N, 2), got {:?}", view.shape())));
@@ -444,14 +458,14 @@ impl PySolver {
 
 impl PySolver {
     /// This solver's parameters with a call's `max_candidates`; checks `timeout_s` (finite, > 0).
-    fn params_with(&self, timeout_s: Option<f64>, max_candidates: Option<usize>) -> PyResult<SolveParams> {
+    fn params_with(&self, timeout_s: Option<f64>, max_candidates: Option<i64>) -> PyResult<SolveParams> {
         if let Some(t) = timeout_s {
             if !(t.is_finite() && t > 0.0) {
                 return Err(InvalidParameterError::new_err(format!("invalid timeout_s = {t}: must be finite and > 0")));
             }
         }
         let mut params = self.params;
-        if let Some(m) = max_candidates {
+        if let Some(m) = opt_count("max_candidates", max_candidates)? {
             params.max_candidates = m;
         }
         Ok(params)
