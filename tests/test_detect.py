@@ -400,6 +400,7 @@ def test_negative_counts_are_typed_errors_naming_the_argument() -> None:
     """A negative count is an InvalidParameterError naming the argument (it was an untyped OverflowError)."""
     from startrack import _core
     from startrack.errors import InvalidParameterError
+    from startrack.catalog import load_catalog
     from startrack.solve import default_solver
 
     img = np.zeros((64, 64), np.uint16)
@@ -411,6 +412,8 @@ def test_negative_counts_are_typed_errors_naming_the_argument() -> None:
         ("max_candidates", lambda: s.solve(np.zeros((5, 2)), width_px=10, height_px=10, fov_estimate_deg=10.0,
                                            max_candidates=-1)),
         ("width_px", lambda: s.solve(np.zeros((5, 2)), width_px=-1, height_px=10, fov_estimate_deg=10.0)),
+        ("max_stars", lambda: _core.Tracker(load_catalog(), _core.Camera(64, 64, 500.0), max_stars=-1)),
+        ("max_coast_frames", lambda: _core.Tracker(load_catalog(), _core.Camera(64, 64, 500.0), max_coast_frames=-2)),
     ]
     for name, call in cases:
         with pytest.raises(InvalidParameterError, match=name):

@@ -22,7 +22,7 @@ use startrack::units::DEG;
 
 use crate::camera::PyCamera;
 use crate::catalog::PyCatalog;
-use crate::convert::{quaternion_from_numpy, with_image};
+use crate::convert::{count, quaternion_from_numpy, with_image};
 use crate::errors::{IntoPyResult, InvalidParameterError};
 use crate::identify::PyPatternIndex;
 
@@ -174,24 +174,34 @@ impl PyTracker {
         camera: &PyCamera,
         prior_q_xyzw: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
         mag_limit_v: f64,
-        max_stars: usize,
-        min_matches: usize,
+        max_stars: i64,
+        min_matches: i64,
         centroid: &str,
-        roi_px: usize,
+        roi_px: i64,
         k_sigma: f64,
         psf_sigma_px: Option<f64>,
         gain_e_per_dn: Option<f64>,
-        max_window_px: usize,
+        max_window_px: i64,
         window_k_sigma: f64,
         gate_min_px: f64,
-        max_coast_frames: u32,
+        max_coast_frames: i64,
         rate_beta: f64,
         initial_rate_sigma_deg_s: f64,
         search_radius_px: f64,
-        acquire_min_matches: usize,
+        acquire_min_matches: i64,
         index: Option<PyRef<'_, PyPatternIndex>>,
-        acquire_max_candidates: usize,
+        acquire_max_candidates: i64,
     ) -> PyResult<Self> {
+        let (max_stars, min_matches, roi_px) =
+            (count("max_stars", max_stars)?, count("min_matches", min_matches)?, count("roi_px", roi_px)?);
+        let (max_window_px, acquire_min_matches, acquire_max_candidates) = (
+            count("max_window_px", max_window_px)?,
+            count("acquire_min_matches", acquire_min_matches)?,
+            count("acquire_max_candidates", acquire_max_candidates)?,
+        );
+        let max_coast_frames = u32::try_from(max_coast_frames).map_err(|_| {
+            InvalidParameterError::new_err(format!("invalid max_coast_frames = {max_coast_frames}: must be >= 0"))
+        })?;
         let prior = prior_q_xyzw.as_ref().map(quaternion_from_numpy).transpose()?;
         let mut tcfg = TrackerConfig {
             mag_limit_v,
