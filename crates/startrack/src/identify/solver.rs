@@ -369,21 +369,27 @@ fn posterior_factor(chi2: f64, nu: f64, sigma_given: bool) -> f64 {
     if f.is_finite() && f > 0.0 { f } else { 1.0 }
 }
 
+/// A refined solution as its last checks see it (`single_star_covariance`, `Solver::halves_agree`).
+#[derive(Clone, Copy)]
+struct Refined<'a> {
+    catalog: &'a Catalog,
+    matches: &'a [MatchedStar],
+    q: &'a UnitQuaternion<f64>,
+    cov: &'a Matrix3<f64>,
+    sigma_px: Option<&'a [f64]>,
+    params: &'a SolveParams,
+    /// Focal length, pixels.
+    f: f64,
+}
+
 /// The covariance a solution has if its most influential star were a false match: when leaving one star out
 /// grows the variance about some axis more than [`LEVERAGE_RATIO`] times (the roll of a cluster plus one outer
 /// star, a field with one star on the far side), the reported covariance gains that star's share,
 /// `cov + s (P_-i - P)` (`P` QUEST's information inverse, `P_-i` without star `i`, `s` the posterior scale
 /// `tr cov / tr P`); a star without which the attitude is not determined at all makes it infinite. The sigma gate
 /// then refuses what rests on one star alone; a solution whose every axis is held by several stars is unchanged.
-fn single_star_covariance(
-    catalog: &Catalog,
-    matches: &[MatchedStar],
-    q: &UnitQuaternion<f64>,
-    cov: &Matrix3<f64>,
-    sigma_px: Option<&[f64]>,
-    params: &SolveParams,
-    f: f64,
-) -> Matrix3<f64> {
+fn single_star_covariance(r: &Refined<'_>) -> Matrix3<f64> {
+    let Refined { catalog, matches, q, cov, sigma_px, params, f } = *r;
     let part = |m: &MatchedStar| -> Matrix3<f64> {
         let b = q * catalog.v_icrs()[m.catalog_index];
         let w = (f / sigma_px.map_or(params.default_sigma_px, |v| v[m.centroid_index])).powi(2);
@@ -1286,10 +1292,11 @@ impl Solver {
                 cov = p;
             }
         }
-        if !self.halves_agree(catalog, cam, &matches, &q, &cov, sigma_px, params, f) {
+        let refined = Refined { catalog, matches: &matches, q: &q, cov: &cov, sigma_px, params, f };
+        if !self.halves_agree(cam, &refined) {
             return Ok(None);
         }
-        cov = single_star_covariance(catalog, &matches, &q, &cov, sigma_px, params, f);
+        cov = single_star_covariance(&refined);
         // Determined well enough to be called solved (a cluster, a few stars on one side: an honest covariance
         // can be too wide for any use; the search goes on).
         if !(cov[(0, 0)].max(cov[(1, 1)]).sqrt() <= params.max_sigma_cross_rad
@@ -1328,18 +1335,8 @@ impl Solver {
     /// below [`HALVES_CHI2_MAX`]). A refinement that settled on a compromise between right stars and a few false
     /// matches (all residuals a few pixels, its own scatter making the radius and the covariance wide) fails it:
     /// the right stars alone point elsewhere. Fewer than 8 matches: not tested.
-    #[allow(clippy::too_many_arguments)]
-    fn halves_agree(
-        &mut self,
-        catalog: &Catalog,
-        cam: &Camera,
-        matches: &[MatchedStar],
-        q: &UnitQuaternion<f64>,
-        cov: &Matrix3<f64>,
-        sigma_px: Option<&[f64]>,
-        params: &SolveParams,
-        f: f64,
-    ) -> bool {
+    fn halves_agree(&mut self, cam: &Camera, r: &Refined<'_>) -> bool {
+        let Refined { catalog, matches, q, cov, sigma_px, params, f } = *r;
         if matches.len() < 8 {
             return true;
         }
