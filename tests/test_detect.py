@@ -414,6 +414,8 @@ def test_negative_counts_are_typed_errors_naming_the_argument() -> None:
         ("width_px", lambda: s.solve(np.zeros((5, 2)), width_px=-1, height_px=10, fov_estimate_deg=10.0)),
         ("max_stars", lambda: _core.Tracker(load_catalog(), _core.Camera(64, 64, 500.0), max_stars=-1)),
         ("max_coast_frames", lambda: _core.Tracker(load_catalog(), _core.Camera(64, 64, 500.0), max_coast_frames=-2)),
+        ("width_px", lambda: _core.Simulator(-1, 10)),
+        ("height_px", lambda: _core.render_frame(10, 0, np.ones(1), np.ones(1), np.ones(1))),
     ]
     for name, call in cases:
         with pytest.raises(InvalidParameterError, match=name):

@@ -100,6 +100,14 @@ pub fn count(name: &str, v: i64) -> PyResult<usize> {
     usize::try_from(v).map_err(|_| InvalidParameterError::new_err(format!("invalid {name} = {v}: must be >= 0")))
 }
 
+/// A frame side given as a Python int: `InvalidParameterError` naming it when it does not fit 1..2^32.
+pub fn side(name: &str, v: i64) -> PyResult<u32> {
+    u32::try_from(v)
+        .ok()
+        .filter(|&s| s > 0)
+        .ok_or_else(|| InvalidParameterError::new_err(format!("invalid {name} = {v}: must be > 0 and < 2^32")))
+}
+
 /// [`count`] for an optional argument.
 pub fn opt_count(name: &str, v: Option<i64>) -> PyResult<Option<usize>> {
     v.map(|v| count(name, v)).transpose()

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use startrack_sim::{Frame, GaussianPsf, RenderOptions, Sensor, SimError, Simulator, Star, Window};
 
 use crate::camera::PyCamera;
-use crate::convert::{points_from_numpy, points_to_numpy, quaternion_from_numpy, vectors_from_numpy};
+use crate::convert::{points_from_numpy, points_to_numpy, quaternion_from_numpy, side, vectors_from_numpy};
 use crate::errors::{ShapeError, sim_to_py};
 
 /// Sensor and exposure description for the simulator. Every argument is keyword-only and validated; a bad
@@ -430,12 +430,13 @@ impl PySimulator {
     #[pyo3(signature = (width_px, height_px, sensor = None, psf_sigma_px = 1.0, fixed_pattern_seed = 0))]
     fn new(
         py: Python<'_>,
-        width_px: u32,
-        height_px: u32,
+        width_px: i64,
+        height_px: i64,
         sensor: Option<PyRef<'_, PySensorParams>>,
         psf_sigma_px: f64,
         fixed_pattern_seed: u64,
     ) -> PyResult<Self> {
+        let (width_px, height_px) = (side("width_px", width_px)?, side("height_px", height_px)?);
         let params = sensor.map_or_else(startrack_sim::SensorParams::default, |s| s.inner);
         let sim = py
             .detach(|| -> startrack_sim::Result<Simulator> {
@@ -544,8 +545,8 @@ impl PySimulator {
 #[allow(clippy::too_many_arguments)]
 fn render_frame(
     py: Python<'_>,
-    width_px: u32,
-    height_px: u32,
+    width_px: i64,
+    height_px: i64,
     x_px: PyReadonlyArray1<'_, f64>,
     y_px: PyReadonlyArray1<'_, f64>,
     electrons: PyReadonlyArray1<'_, f64>,
