@@ -334,8 +334,9 @@ def solve_image(
 
     Without a camera and FOV estimate, the :data:`SEARCH_RANGES_DEG` are searched in order (10-30 deg, then 4-10 deg
     with the deeper V <= 9 catalog, then 30-45 deg), each over its whole range; with an FOV estimate or a camera,
-    the ranges that hold its FOV. ``solver`` (e.g. :func:`solver_for_catalog`) replaces all of them. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma include
-    its own photon noise (without it the solver inflates its covariance by the fit's reduced chi-square).
+    the ranges that hold its FOV; ``timeout_s`` bounds them all together. ``solver`` (e.g.
+    :func:`solver_for_catalog`) replaces all of them. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma
+    include its own photon noise (without it the solver inflates its covariance by the fit's reduced chi-square).
     """
     from startrack.io import load_image
 
@@ -363,23 +364,32 @@ def solve_image(
         ranges = _search_order(cam.fov_x_deg if cam is not None else fov_deg)
         stages = [[default_solver(ranges[0])]] + ([[default_solver(r) for r in ranges[1:]]] if ranges[1:] else [])
     pixels = np.ascontiguousarray(data)
-    for stage in stages:
+    t_start = time.perf_counter()
+    detect_s = solve_s = 0.0
+    for k, stage in enumerate(stages):
+        budget = timeout_s  # one budget for all the stages
+        if k > 0 and timeout_s is not None:
+            budget = timeout_s - (time.perf_counter() - t_start)
+            if budget <= 0.0:
+                break
         out = stage[0].solve_image(
             pixels,
             camera=cam,
             fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None: blind, or a camera is given
             fov_max_error_deg=float(fov_max_error_deg),
-            timeout_s=timeout_s,
+            timeout_s=budget,
             max_centroids=int(max_centroids),
             saturation_dn=saturation,
             gain_e_per_dn=gain_e_per_dn,
             also=stage[1:],
         )
+        detect_s += out.detect_time_s
+        solve_s += out.result.solve_time_s
         if out.result.status != "no_match":
             break
     res = out.result
     return ImageSolution(res, out.xy_px, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,
-                         out.detect_time_s, res.solve_time_s, time.perf_counter() - t0)
+                         detect_s, solve_s, time.perf_counter() - t0)
 
 
 #: Largest SIP order :func:`wcs_header` tries, and the grid error (pixels) at which it stops raising the order.

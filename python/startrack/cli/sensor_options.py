@@ -16,11 +16,10 @@ from typing import Any
 from startrack.errors import UsageError
 
 
-def add_sensor_options(p: argparse.ArgumentParser, *, camera: bool = True) -> None:
-    """Adds ``--gain`` (and ``--camera FILE.toml`` unless the command has its own)."""
-    if camera:
-        p.add_argument("--camera", type=Path, default=None, metavar="FILE.toml",
-                       help="camera description file (its [detector] gain_e_per_dn is used)")
+def add_sensor_options(p: argparse.ArgumentParser) -> None:
+    """Adds ``--camera FILE.toml`` and ``--gain``."""
+    p.add_argument("--camera", type=Path, default=None, metavar="FILE.toml",
+                   help="camera description file (its [detector] gain_e_per_dn is used)")
     p.add_argument("--gain", type=float, default=None, metavar="E_PER_DN",
                    help="sensor gain, electrons per DN (default: the camera file's [detector] gain_e_per_dn, else none)")
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -92,8 +93,6 @@ def run(args: argparse.Namespace) -> int:
         solve_image,
         wcs_header,
     )
-
-    import math
 
     for name, v, lo, hi in (("--max-centroids", args.max_centroids, 4, 100_000),
                             ("--width-px", args.width_px, 1, 1_000_000), ("--height-px", args.height_px, 1, 1_000_000)):

@@ -146,8 +146,8 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
     else:
         cam = default_camera()
         s = sensor_from_camera(cam)
-        gain, psf_sigma_px = (args.gain if args.gain is not None else s.gain_e_per_dn), s.psf_sigma_px
-        gain = gain_from(argparse.Namespace(gain=gain), None)
+        given = gain_from(args, None)
+        gain, psf_sigma_px = (s.gain_e_per_dn if given is None else given), s.psf_sigma_px
     tracker = sequences.make_tracker(load_catalog(), cam.camera, gain, psf_sigma_px,
                                      "lost_in_space" if args.prior is None else "prior",
                                      quaternion_from_pointing(ra, dec, roll))

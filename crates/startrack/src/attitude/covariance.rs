@@ -98,27 +98,6 @@ pub fn reduced_chi_square(loss: f64, n_stars: usize) -> f64 {
     if n_stars < 2 { f64::NAN } else { 2.0 * loss / (2 * n_stars - 3) as f64 }
 }
 
-/// The covariance scaled by the a-posteriori variance factor of the fit, up or down, with the given sigmas as a
-/// prior worth `prior_dof` degrees of freedom:
-/// `P * (2 loss + prior_dof) / (nu + prior_dof)`, `nu = 2 n - 3` (so `prior_dof = 0` is the plain reduced
-/// chi-square and `prior_dof -> infinity` keeps `P`). Sigmas that are only a placeholder (a caller who gave none)
-/// take `prior_dof = 0`: the fit's own scatter sets the scale. Sigmas from a noise model (detection) take a finite
-/// prior: a fit of a handful of stars cannot shrink them to nothing by chance, and a fit whose residuals are larger
-/// than the sigmas say (hot pixels, JPEG artefacts, distortion the model lacks) grows them. Keeps `P` when the factor
-/// is undefined (fewer than two stars) or not positive (a noise-free fit with no prior).
-pub fn scaled_covariance(
-    covariance_cam_rad2: &Matrix3<f64>,
-    loss: f64,
-    n_stars: usize,
-    prior_dof: f64,
-) -> Matrix3<f64> {
-    if n_stars < 2 {
-        return *covariance_cam_rad2;
-    }
-    let factor = variance_factor(2.0 * loss, (2 * n_stars - 3) as f64, prior_dof);
-    if factor.is_finite() && factor > 0.0 { covariance_cam_rad2 * factor } else { *covariance_cam_rad2 }
-}
-
 /// The a-posteriori variance factor of a least-squares fit with chi-square `chi2` on `nu` degrees of freedom,
 /// the a-priori sigmas counting as `prior_dof` more: `s^2 = (chi2 + prior_dof) / (nu + prior_dof)`, times
 /// [`student_tail_factor`]`(nu + prior_dof)`: with an estimated scale the error over the reported sigma follows
@@ -218,23 +197,22 @@ mod tests {
 
     #[test]
     fn variance_factor_scales_both_ways_with_a_prior() {
-        let p = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 3.0));
         assert_eq!(reduced_chi_square(3.5, 5), 1.0);
         // nu = 7: the plain factor is 2 loss / 7; a prior of 7 dof halves the way to 1.
         // (Each times Student's tail factor on 7 and 14 degrees of freedom.)
         let (t7, t14) = (student_tail_factor(7.0), student_tail_factor(14.0));
-        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 0.0) - p * (4.0 * t7)).abs().max() < 1e-14);
-        assert!((scaled_covariance(&p, 3.5 * 0.25, 5, 0.0) - p * (0.25 * t7)).abs().max() < 1e-14);
-        assert!((scaled_covariance(&p, 3.5 * 4.0, 5, 7.0) - p * (2.5 * t14)).abs().max() < 1e-14);
+        assert!((variance_factor(2.0 * 3.5 * 4.0, 7.0, 0.0) - 4.0 * t7).abs() < 1e-14);
+        assert!((variance_factor(2.0 * 3.5 * 0.25, 7.0, 0.0) - 0.25 * t7).abs() < 1e-14);
+        assert!((variance_factor(2.0 * 3.5 * 4.0, 7.0, 7.0) - 2.5 * t14).abs() < 1e-14);
         // The exact two-sided 1e-3 quantiles of Student's t (tables): 5.408 (7 dof), 4.140 (14), 3.460 (60).
         for (n, t) in [(7.0, 5.408), (14.0, 4.140), (60.0, 3.460)] {
             let want = (t / 3.290_526_731_491_926_f64).powi(2);
             assert!((student_tail_factor(n) / want - 1.0).abs() < 0.02, "{n}: {} vs {want}", student_tail_factor(n));
         }
         assert!((student_tail_factor(1e9) - 1.0).abs() < 1e-8);
-        assert_eq!(scaled_covariance(&p, 3.5 * 4.0, 5, f64::INFINITY), p);
-        assert_eq!(scaled_covariance(&p, f64::NAN, 5, 0.0), p);
-        assert_eq!(scaled_covariance(&p, 0.0, 5, 0.0), p);
+        // An infinite prior keeps the sigmas; a NaN chi-square or prior gives NaN (the caller keeps its covariance).
+        assert_eq!(variance_factor(2.0 * 3.5 * 4.0, 7.0, f64::INFINITY), 1.0);
+        assert!(variance_factor(f64::NAN, 7.0, 0.0).is_nan() && variance_factor(1.0, 7.0, f64::NAN).is_nan());
         assert!(reduced_chi_square(1.0, 1).is_nan());
     }
 }

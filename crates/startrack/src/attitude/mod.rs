@@ -21,8 +21,7 @@ pub mod svd;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 pub use covariance::{
-    reduced_chi_square, scaled_covariance, sigma_cross_boresight_rad, sigma_per_axis_rad, sigma_roll_rad,
-    variance_factor,
+    reduced_chi_square, sigma_cross_boresight_rad, sigma_per_axis_rad, sigma_roll_rad, variance_factor,
 };
 pub use pointing::{Pointing, cam_from_icrs_from_pointing, canonical, pointing_from_cam_from_icrs};
 pub use quest::{quest, quest_estimate};

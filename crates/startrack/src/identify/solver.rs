@@ -351,7 +351,7 @@ const EVIDENCE_HEAD: usize = 24;
 pub const RANK_SLACK: usize = 6;
 
 /// Degrees of freedom given to per-star sigmas from the caller when the fit's residuals rescale the covariance
-/// (see [`crate::attitude::scaled_covariance`]).
+/// (see `posterior_factor`).
 pub const SIGMA_PRIOR_DOF: f64 = 10.0;
 
 /// The factor the fit's own residuals put on a covariance (`chi2` over `nu` degrees of freedom): with no per-star
@@ -895,11 +895,11 @@ impl Solver {
 
     /// Step 5 of the module docs: the false-match probability of the attitude that imaged `self.field` (which this
     /// sorts, brightest first). Catalog stars are taken brightest first, none with [`EVIDENCE_PLACE_CAP`] places
-    /// already counted within [`EVIDENCE_SPREAD_FRAC`] of the frame's side; each is confirmed by the nearest unused centroid within `r_match_px` whose
-    /// brightness rank is compatible ([`SolveParams::brightness_rank_factor`]). Under the hypothesis that the
-    /// attitude is wrong, the centroids fall independently of the catalog, so star `j` is confirmed by chance with
-    /// probability `q_j = n_j pi r^2 / (W H)` for the `n_j` centroids of compatible rank; after the `J` brightest
-    /// evidence stars, `m_J` confirmed against the mean `sum q_j` is a Poisson tail ([`ln_poisson_tail`]). The
+    /// already counted within [`EVIDENCE_SPREAD_FRAC`] of the frame's side; each is confirmed by the nearest unused
+    /// centroid within `r_match_px` whose brightness rank is compatible ([`SolveParams::brightness_rank_factor`]).
+    /// Under the hypothesis that the attitude is wrong, the centroids fall independently of the catalog, so star `j`
+    /// is confirmed by chance with probability `q_j = n_j pi r^2 / (W H)` for the `n_j` centroids of compatible
+    /// rank; after the `J` brightest evidence stars, `m_J` confirmed against the mean `sum q_j` is a Poisson tail ([`ln_poisson_tail`]). The
     /// depth `J` that gives the strongest evidence is the frame's own depth; the probability reported is the
     /// smallest tail times the number of depths compared (Bonferroni), so extra faint centroids or catalog stars
     /// below the frame's depth neither help nor hurt. The pattern's own four stars and centroids are never
@@ -1362,9 +1362,9 @@ impl Solver {
         for _ in 0..3 {
             self.z.clear();
             self.z.extend((0..n).map(|i| (self.obs[i] - q_half * self.refv[i]).norm() / self.sig[i]));
-            let mut sorted = self.z.clone();
-            sorted.select_nth_unstable_by(half - 1, f64::total_cmp);
-            let cut = sorted[half - 1];
+            self.resid.clone_from(&self.z);
+            self.resid.select_nth_unstable_by(half - 1, f64::total_cmp);
+            let cut = self.resid[half - 1];
             ho.clear();
             hr.clear();
             hs.clear();
@@ -1387,9 +1387,8 @@ impl Solver {
     }
 
     /// The attitude covariance (camera frame, rad^2) of the final FOV-mode fit: the `w` block of the inverse of the
-    /// weighted normal matrix in `(w, F, k1)` (`k1` only when kept), times the variance factor of the weighted
-    /// residuals (against a prior of [`SIGMA_PRIOR_DOF`] when sigmas were given). `None` when singular or without
-    /// spare degrees of freedom.
+    /// weighted normal matrix in `(w, F, k1)` (`k1` only when kept), times `posterior_factor` of the weighted
+    /// residuals. `None` when singular or without spare degrees of freedom.
     fn joint_attitude_covariance(
         &self,
         xy: &[[f64; 2]],
