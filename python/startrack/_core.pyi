@@ -782,6 +782,7 @@ class Solver:
         mag_limit_v: float = ...,
         max_sigma_cross_arcsec: float = 40.0,
         max_sigma_roll_arcsec: float = 400.0,
+        max_residual_ratio: float = 3.0,
     ) -> Solver: ...
     def solve(
         self,

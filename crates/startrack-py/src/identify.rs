@@ -258,13 +258,15 @@ impl PySolver {
     /// it confirms; `outlier_gate_sigma`: matches beyond this many (robustly scaled) sigmas leave the fit;
     /// `default_sigma_px`: centroid error when none is given, pixels; `mag_limit_v`: faintest
     /// catalog star used in verification; `max_sigma_cross_arcsec`, `max_sigma_roll_arcsec`: a solution whose
-    /// reported 1-sigma exceeds these is not reported as solved (the search goes on). Raises
-    /// InvalidParameterError for a value out of range.
+    /// reported 1-sigma exceeds these is not reported as solved (the search goes on); `max_residual_ratio`: with
+    /// per-star sigmas given, a solution whose residuals are more than this many times the sigmas is not reported
+    /// (infinity: never). Raises InvalidParameterError for a value out of range.
     #[new]
     #[pyo3(signature = (catalog, index, *, pattern_checking_stars=30, pattern_tolerance=0.005,
         match_radius_frac=0.01, false_match_threshold=1e-9, brightness_rank_factor=4.0, outlier_gate_sigma=5.0,
         max_centroids=100,
-        default_sigma_px=0.5, mag_limit_v=f64::INFINITY, max_sigma_cross_arcsec=40.0, max_sigma_roll_arcsec=400.0))]
+        default_sigma_px=0.5, mag_limit_v=f64::INFINITY, max_sigma_cross_arcsec=40.0, max_sigma_roll_arcsec=400.0,
+        max_residual_ratio=3.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         catalog: Py<PyCatalog>,
@@ -280,6 +282,7 @@ impl PySolver {
         mag_limit_v: f64,
         max_sigma_cross_arcsec: f64,
         max_sigma_roll_arcsec: f64,
+        max_residual_ratio: f64,
     ) -> PyResult<Self> {
         let params = SolveParams {
             pattern_checking_stars: count("pattern_checking_stars", pattern_checking_stars)?,
@@ -294,6 +297,7 @@ impl PySolver {
             max_candidates: usize::MAX,
             max_sigma_cross_rad: max_sigma_cross_arcsec * ARCSEC,
             max_sigma_roll_rad: max_sigma_roll_arcsec * ARCSEC,
+            max_residual_ratio,
         };
         params.validate().py()?;
         if index.get().inner.catalog_checksum() != catalog.get().inner.params().payload_checksum {

@@ -200,6 +200,10 @@ fn replay() {
         t.xy.len(),
         t.sigma_px.as_ref().map(|s| s[0])
     );
+    if !t.known_camera {
+        let known = Trial { known_camera: true, ..hostile(seed) };
+        println!("with the camera known: {:?}", run(&mut Solver::new(), &known).map(|(b, r, z)| (b / ARCMIN * 60.0, r / ARCMIN * 60.0, z)));
+    }
     let SolveOutcome::Solved(s) = out else {
         println!("{out:?}");
         return;
@@ -220,13 +224,16 @@ fn replay() {
     let pixel_rad = s.fov_x_rad / f64::from(t.width);
     for m in &s.matches {
         println!(
-            "  c{:3} HIP {:6} V {:.2} at ({:7.1}, {:7.1}) residual {:.2} px",
+            "  c{:3} HIP {:6} V {:.2} at ({:7.1}, {:7.1}) residual {:.2} px, {:.2} px from its true image",
             m.centroid_index,
             m.hip,
             catalog().mag_v()[m.catalog_index],
             m.pixel[0],
             m.pixel[1],
-            m.residual_rad / pixel_rad
+            m.residual_rad / pixel_rad,
+            t.camera.ray_to_pixel(&(t.truth * catalog().v_icrs()[m.catalog_index])).map_or(f64::NAN, |p| {
+                (p[0] - m.pixel[0]).hypot(p[1] - m.pixel[1])
+            })
         );
     }
 }

@@ -102,7 +102,7 @@ pub fn reduced_chi_square(loss: f64, n_stars: usize) -> f64 {
 /// the a-priori sigmas counting as `prior_dof` more: `s^2 = (chi2 + prior_dof) / (nu + prior_dof)`, times
 /// [`student_tail_factor`]`(nu + prior_dof)`: with an estimated scale the error over the reported sigma follows
 /// Student's t on `n = nu + prior_dof` degrees of freedom, whose tails are heavier than a Gaussian's; the factor
-/// makes the reported sigma cover the error out to the Gaussian's 3.29 sigma (a tail of 1e-3) also for a fit of a
+/// makes the reported sigma cover the error out to the Gaussian's 3.89 sigma (a tail of 1e-4) also for a fit of a
 /// handful of stars. 1 for an infinite prior; NaN for a negative or NaN prior.
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x >= 0)` also catches NaN
 pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
@@ -116,15 +116,23 @@ pub fn variance_factor(chi2: f64, nu: f64, prior_dof: f64) -> f64 {
     (chi2 + prior_dof) / n * student_tail_factor(n)
 }
 
-/// `(t_n / z)^2` at the two-sided tail 1e-3 (`z` = 3.2905): the variance factor that makes a Gaussian of the
+/// The Gaussian quantile of the two-sided tail 1e-4 that [`student_tail_factor`] matches.
+pub const STUDENT_TAIL_Z: f64 = 3.890_591_886_413_094;
+
+/// `(t_n / z)^2` at the two-sided tail 1e-4 (`z` = 3.8906): the variance factor that makes a Gaussian of the
 /// estimated sigma reach as far as Student's t on `n` degrees of freedom there. Cornish-Fisher expansion to
-/// `1 / n^3` (within 1 % of the exact quantile for `n >= 7`); 9 below 2 degrees of freedom.
+/// `1 / n^3` (within 2 % of the exact quantile for `n >= 7`, 0.6 % for `n >= 10`); 16 below 2 degrees of freedom.
+///
+/// Why 1e-4 and not the 1e-3 used first: a campaign of 500,000 hostile centroid sets judges a sigma by the
+/// worst of ~1.1 million axis errors, and with the 1e-3 tail a fit of 8-12 stars passed 5 of its sigmas about
+/// once in 100,000 solves (Student's t on 14 degrees of freedom: 2e-5 per axis); at 1e-4 that rate is about a third,
+/// for a median sigma ~3 % wider on fits of 20 stars (`docs/trust.md`, section 4).
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(n >= 2)` also catches NaN
 pub fn student_tail_factor(n: f64) -> f64 {
     if !(n >= 2.0) {
-        return 9.0;
+        return 16.0;
     }
-    let z = 3.290_526_731_491_926_f64;
+    let z = STUDENT_TAIL_Z;
     let (z3, z5, z7) = (z.powi(3), z.powi(5), z.powi(7));
     let t = z
         + (z3 + z) / (4.0 * n)
@@ -204,10 +212,11 @@ mod tests {
         assert!((variance_factor(2.0 * 3.5 * 4.0, 7.0, 0.0) - 4.0 * t7).abs() < 1e-14);
         assert!((variance_factor(2.0 * 3.5 * 0.25, 7.0, 0.0) - 0.25 * t7).abs() < 1e-14);
         assert!((variance_factor(2.0 * 3.5 * 4.0, 7.0, 7.0) - 2.5 * t14).abs() < 1e-14);
-        // The exact two-sided 1e-3 quantiles of Student's t (tables): 5.408 (7 dof), 4.140 (14), 3.460 (60).
-        for (n, t) in [(7.0, 5.408), (14.0, 4.140), (60.0, 3.460)] {
-            let want = (t / 3.290_526_731_491_926_f64).powi(2);
-            assert!((student_tail_factor(n) / want - 1.0).abs() < 0.02, "{n}: {} vs {want}", student_tail_factor(n));
+        // The exact two-sided 1e-4 quantiles of Student's t (scipy.stats.t.isf(5e-5, n)): 7.885 (7 dof), 5.363 (14),
+        // 4.169 (60).
+        for (n, t) in [(7.0, 7.885), (14.0, 5.363), (60.0, 4.169)] {
+            let want = (t / STUDENT_TAIL_Z).powi(2);
+            assert!((student_tail_factor(n) / want - 1.0).abs() < 0.045, "{n}: {} vs {want}", student_tail_factor(n));
         }
         assert!((student_tail_factor(1e9) - 1.0).abs() < 1e-8);
         // An infinite prior keeps the sigmas; a NaN chi-square or prior gives NaN (the caller keeps its covariance).

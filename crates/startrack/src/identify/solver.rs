@@ -129,6 +129,12 @@ pub struct SolveParams {
     pub max_sigma_cross_rad: f64,
     /// The same for the roll about the boresight, radians (> 0; default 400 arcsec).
     pub max_sigma_roll_rad: f64,
+    /// With per-star sigmas given: a refined solution whose residuals are more than this many times what the
+    /// sigmas predict (`sqrt(chi2 / nu)`) is not reported, because no attitude fits those stars as measured: the
+    /// fit is a compromise with false matches (a rotation about a cluster with outer stars matched wrongly) or the
+    /// sigmas are not what the caller says (>= 1; infinity: never; default 3). On the 21 shared real frames the
+    /// ratio is 0.6-1.8 with detection's sigmas.
+    pub max_residual_ratio: f64,
 }
 
 impl Default for SolveParams {
@@ -146,6 +152,7 @@ impl Default for SolveParams {
             max_candidates: usize::MAX,
             max_sigma_cross_rad: 40.0 * crate::units::ARCSEC,
             max_sigma_roll_rad: 400.0 * crate::units::ARCSEC,
+            max_residual_ratio: 3.0,
         }
     }
 }
@@ -177,6 +184,9 @@ impl SolveParams {
         crate::error::require_positive("default_sigma_px", self.default_sigma_px)?;
         crate::error::require_positive("max_sigma_cross_rad", self.max_sigma_cross_rad)?;
         crate::error::require_positive("max_sigma_roll_rad", self.max_sigma_roll_rad)?;
+        if !(self.max_residual_ratio >= 1.0) {
+            return Err(Error::invalid("max_residual_ratio", self.max_residual_ratio, ">= 1 (infinity: no limit)"));
+        }
         if self.mag_limit_v.is_nan() {
             return Err(Error::invalid("mag_limit_v", self.mag_limit_v, "a number (infinity: no limit)"));
         }
@@ -369,6 +379,61 @@ fn posterior_factor(chi2: f64, nu: f64, sigma_given: bool) -> f64 {
     if f.is_finite() && f > 0.0 { f } else { 1.0 }
 }
 
+/// The two Jacobian rows (x and y pixel) of the FOV-mode model `x = c + F s u`, `u = (vx / vz, vy / vz)`,
+/// `s = 1 + k1 |u|^2`, `v -> v + w x v`, in `(w, F, k1)` for a star at `v_cam` (camera frame, unit vector), and the
+/// pixel residual of the centroid `xy` (`center` the principal point, pixels). The `k1` column is zero unless
+/// `with_k1`.
+fn model_rows(
+    v: &Vector3<f64>,
+    xy: [f64; 2],
+    center: [f64; 2],
+    f: f64,
+    k1: f64,
+    with_k1: bool,
+) -> ([nalgebra::Vector5<f64>; 2], [f64; 2]) {
+    let (iz, ux, uy) = (1.0 / v.z, v.x / v.z, v.y / v.z);
+    let rho2 = ux * ux + uy * uy;
+    let sc = 1.0 + k1 * rho2;
+    // d(pi)/dv = [[1/z, 0, -x/z^2], [0, 1/z, -y/z^2]]; d(w x v)/dw = -[v]x;
+    // d(s u)/du = s I + 2 k1 u u^T.
+    let d = Matrix3::new(iz, 0.0, -ux * iz, 0.0, iz, -uy * iz, 0.0, 0.0, 0.0);
+    let dd = Matrix3::new(
+        sc + 2.0 * k1 * ux * ux,
+        2.0 * k1 * ux * uy,
+        0.0,
+        2.0 * k1 * ux * uy,
+        sc + 2.0 * k1 * uy * uy,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    );
+    let jw = -(dd * d * v.cross_matrix()) * f;
+    let (jk_x, jk_y) = if with_k1 { (f * rho2 * ux, f * rho2 * uy) } else { (0.0, 0.0) };
+    let rows = [
+        nalgebra::Vector5::new(jw[(0, 0)], jw[(0, 1)], jw[(0, 2)], sc * ux, jk_x),
+        nalgebra::Vector5::new(jw[(1, 0)], jw[(1, 1)], jw[(1, 2)], sc * uy, jk_y),
+    ];
+    (rows, [xy[0] - center[0] - f * sc * ux, xy[1] - center[1] - f * sc * uy])
+}
+
+/// Largest leverage (eigenvalue of a star's 2 x 2 hat-matrix block) the outlier gate corrects for: a star that
+/// alone determines a parameter (leverage 1) has no residual to test, and its deleted residual would be infinite.
+pub const MAX_GATE_LEVERAGE: f64 = 0.9;
+
+/// Whether the matches' residuals are what their sigmas predict, within `max_ratio`: `chi2 / nu <= max_ratio^2`
+/// with `chi2 = sum (residual / sigma)^2` (residual angle times the focal length `f`, pixels; `sigma_px` indexed by
+/// centroid) on `nu = 2 n - fitted` degrees of freedom. Below 1 degree of freedom, or NaN: consistent (nothing to
+/// test). With `nu >= 5` a ratio of 3 is beyond chance (`P(chi2_nu / nu > 9) < 1e-7`).
+fn residuals_consistent(matches: &[MatchedStar], sigma_px: &[f64], f: f64, fitted: usize, max_ratio: f64) -> bool {
+    let nu = (2 * matches.len()).saturating_sub(fitted);
+    if nu == 0 {
+        return true;
+    }
+    let chi2: f64 = matches.iter().map(|m| (m.residual_rad * f / sigma_px[m.centroid_index]).powi(2)).sum();
+    !(chi2 / nu as f64 > max_ratio * max_ratio)
+}
+
 /// A refined solution as its last checks see it (`single_star_covariance`, `Solver::halves_agree`).
 #[derive(Clone, Copy)]
 struct Refined<'a> {
@@ -419,6 +484,15 @@ fn single_star_covariance(r: &Refined<'_>) -> Matrix3<f64> {
 /// doubles) makes that star's share part of the reported covariance.
 pub const LEVERAGE_RATIO: f64 = 4.0;
 
+/// What the refinement fits at the gate's round: the focal length `f` (pixels) and principal point `center`
+/// (pixels) of the model, and whether `f` is fitted (FOV mode).
+#[derive(Debug, Clone, Copy)]
+struct GateFit {
+    f: f64,
+    center: [f64; 2],
+    fit_f: bool,
+}
+
 /// The working geometry of the current solve.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
@@ -431,6 +505,10 @@ struct Frame {
     f_est: f64,
     known: bool,
 }
+
+/// Without per-star sigmas, the smallest centroid scatter the outlier gate assumes, pixels (a systematics floor:
+/// centroids of real stars are not better than this; see `Solver::gate`).
+pub const MIN_GATE_SIGMA_PX: f64 = 0.05;
 
 /// At most this many match / fit rounds in the refinement.
 pub const MAX_REFINE_ITERATIONS: usize = 30;
@@ -1140,7 +1218,7 @@ impl Solver {
                         }
                     }
                 }
-                self.gate(xy, sigma_px, params);
+                self.gate(xy, sigma_px, params, GateFit { f, center: frame.center, fit_f: !frame.known });
                 self.match_cat.clear();
                 for &s in &self.match_of {
                     self.match_cat.push(if s == usize::MAX { usize::MAX } else { self.field[s].catalog_index });
@@ -1232,7 +1310,7 @@ impl Solver {
         // Final matches at the final attitude, gated as in the loop.
         self.project(catalog, frame, optics, &q, f);
         self.match_all(xy, radius);
-        self.gate(xy, sigma_px, params);
+        self.gate(xy, sigma_px, params, GateFit { f, center: frame.center, fit_f: !frame.known });
         let own;
         let cam = match optics {
             Optics::Camera(c) => c,
@@ -1245,7 +1323,7 @@ impl Solver {
                         self.k1 = 0.0;
                         self.project(catalog, frame, optics, &q, f);
                         self.match_all(xy, radius);
-                        self.gate(xy, sigma_px, params);
+                        self.gate(xy, sigma_px, params, GateFit { f, center: frame.center, fit_f: !frame.known });
                         Self::camera_for(frame, optics, f, 0.0)?
                     }
                 };
@@ -1290,6 +1368,12 @@ impl Solver {
             // off-centre reports the scale-attitude coupling it has. Scaled like QUEST's.
             if let Some(p) = self.joint_attitude_covariance(xy, frame, f, sigma_px, params) {
                 cov = p;
+            }
+        }
+        if let Some(sig) = sigma_px {
+            let fitted = 3 + usize::from(!frame.known) + usize::from(!frame.known && self.k1 != 0.0);
+            if !residuals_consistent(&matches, sig, f, fitted, params.max_residual_ratio) {
+                return Ok(None);
             }
         }
         let refined = Refined { catalog, matches: &matches, q: &q, cov: &cov, sigma_px, params, f };
@@ -1479,31 +1563,7 @@ impl Solver {
             if s == usize::MAX {
                 continue;
             }
-            let v = self.field[s].v_cam;
-            let (iz, ux, uy) = (1.0 / v.z, v.x / v.z, v.y / v.z);
-            let rho2 = ux * ux + uy * uy;
-            let sc = 1.0 + k1 * rho2;
-            // d(pi)/dv = [[1/z, 0, -x/z^2], [0, 1/z, -y/z^2]]; d(w x v)/dw = -[v]x;
-            // d(s u)/du = s I + 2 k1 u u^T.
-            let d = Matrix3::new(iz, 0.0, -ux * iz, 0.0, iz, -uy * iz, 0.0, 0.0, 0.0);
-            let dd = Matrix3::new(
-                sc + 2.0 * k1 * ux * ux,
-                2.0 * k1 * ux * uy,
-                0.0,
-                2.0 * k1 * ux * uy,
-                sc + 2.0 * k1 * uy * uy,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            );
-            let jw = -(dd * d * v.cross_matrix()) * f;
-            let (jk_x, jk_y) = if with_k1 { (f * rho2 * ux, f * rho2 * uy) } else { (0.0, 0.0) };
-            let rows = [
-                nalgebra::Vector5::new(jw[(0, 0)], jw[(0, 1)], jw[(0, 2)], sc * ux, jk_x),
-                nalgebra::Vector5::new(jw[(1, 0)], jw[(1, 1)], jw[(1, 2)], sc * uy, jk_y),
-            ];
-            let res = [xy[c][0] - center[0] - f * sc * ux, xy[c][1] - center[1] - f * sc * uy];
+            let (rows, res) = model_rows(&self.field[s].v_cam, xy[c], center, f, k1, with_k1);
             let wc = weight(c);
             for (row, r) in rows.iter().zip(res) {
                 jtj += row * row.transpose() * wc;
@@ -1515,17 +1575,66 @@ impl Solver {
     }
 
     /// Drops from `self.match_of` every match whose pixel residual at the current projection (`self.field`) is
-    /// improbable: above `outlier_gate_sigma` times its own sigma (the
-    /// caller's, else the default) times the robust scale of all the normalised residuals (their median over 1.1774, the median of a 2-D Gaussian's
-    /// radius in sigmas; at least 1, so honest sigmas gate at `outlier_gate_sigma`). Recomputed at every round of
-    /// the refinement, so a star dropped while the attitude was still rough comes back once it fits. A hot pixel or
-    /// a false source on a catalog star whose own image is missing fits badly at its small sigma and leaves the fit.
-    fn gate(&mut self, xy: &[[f64; 2]], sigma_px: Option<&[f64]>, params: &SolveParams) {
+    /// improbable: above `outlier_gate_sigma` times its own sigma (the caller's, else the default) times the robust
+    /// scale of all the normalised residuals (their median over 1.1774, the median of a 2-D Gaussian's radius in
+    /// sigmas). With the caller's sigmas the scale is at least 1, so honest sigmas gate at `outlier_gate_sigma`;
+    /// without them the default sigma is only a placeholder and the scale goes both ways, down to
+    /// [`MIN_GATE_SIGMA_PX`] (a false match at the frame's edge 1.7 px from its star, pulling the fitted focal
+    /// length, stayed inside a 2.5 px gate of stars measured to 0.3 px). Recomputed at every round of the
+    /// refinement, so a star dropped while the attitude was still rough comes back once it fits. A hot pixel or a
+    /// false source on a catalog star whose own image is missing fits badly at its small sigma and leaves the fit.
+    fn gate(&mut self, xy: &[[f64; 2]], sigma_px: Option<&[f64]>, params: &SolveParams, fit: GateFit) {
         let sigma_of = |c: usize| sigma_px.map_or(params.default_sigma_px, |v| v[c]);
+        // The hat matrix of the weighted fit in (w, F, k1) (the columns the solve fits; the others pinned).
+        let with_k1 = fit.fit_f && self.k1 != 0.0;
+        let rows_of = |s: usize, c: usize| {
+            let (mut rows, _) = model_rows(&self.field[s].v_cam, xy[c], fit.center, fit.f, self.k1, with_k1);
+            if !fit.fit_f {
+                for r in &mut rows {
+                    r[3] = 0.0;
+                }
+            }
+            rows
+        };
+        let mut jtj = nalgebra::Matrix5::<f64>::zeros();
+        let mut n = 0usize;
+        for (c, &s) in self.match_of.iter().enumerate() {
+            if s != usize::MAX {
+                let w = sigma_of(c).powi(-2);
+                for row in rows_of(s, c) {
+                    jtj += row * row.transpose() * w;
+                }
+                n += 1;
+            }
+        }
+        if !fit.fit_f {
+            jtj[(3, 3)] = 1.0;
+        }
+        if !with_k1 {
+            jtj[(4, 4)] = 1.0;
+        }
+        let n_par = 3 + usize::from(fit.fit_f) + usize::from(with_k1);
+        let inv = (2 * n > n_par + 1).then(|| jtj.try_inverse()).flatten();
         let field = &self.field;
+        // Normalised deleted residual: `sqrt(e^T (I - H_ii)^-1 e) / sigma` (`H_ii` the star's 2 x 2 block of the hat
+        // matrix, its eigenvalues capped at `MAX_GATE_LEVERAGE`), the residual the star would have in a fit without
+        // it. A false match that alone pulls a parameter (one star on the far side of a cluster, dragging the
+        // focal length) hides its misfit in the fit; left out, it shows.
         let z_of = |c: usize, s: usize| {
             let p = field[s].pixel;
-            (xy[c][0] - p[0]).hypot(xy[c][1] - p[1]) / sigma_of(c)
+            let e = nalgebra::Vector2::new(xy[c][0] - p[0], xy[c][1] - p[1]);
+            let sig = sigma_of(c);
+            let Some(inv) = inv else { return e.norm() / sig };
+            let [a, b] = rows_of(s, c);
+            let h = nalgebra::Matrix2::new(a.dot(&(inv * a)), a.dot(&(inv * b)), b.dot(&(inv * a)), b.dot(&(inv * b)))
+                / (sig * sig);
+            let eig = h.symmetric_eigen();
+            let mut q = 0.0;
+            for k in 0..2 {
+                let lev = eig.eigenvalues[k].clamp(0.0, MAX_GATE_LEVERAGE);
+                q += eig.eigenvectors.column(k).dot(&e).powi(2) / (1.0 - lev);
+            }
+            q.sqrt() / sig
         };
         self.z.clear();
         for (c, &s) in self.match_of.iter().enumerate() {
@@ -1538,7 +1647,8 @@ impl Solver {
         }
         let mid = self.z.len() / 2;
         self.z.select_nth_unstable_by(mid, f64::total_cmp);
-        let limit = params.outlier_gate_sigma * (self.z[mid] / 1.1774).max(1.0);
+        let floor = if sigma_px.is_some() { 1.0 } else { MIN_GATE_SIGMA_PX / params.default_sigma_px };
+        let limit = params.outlier_gate_sigma * (self.z[mid] / 1.1774).max(floor);
         for c in 0..self.match_of.len() {
             let s = self.match_of[c];
             if s != usize::MAX && !(z_of(c, s) <= limit) {
