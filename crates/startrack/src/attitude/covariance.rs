@@ -123,10 +123,11 @@ pub const STUDENT_TAIL_Z: f64 = 3.890_591_886_413_094;
 /// estimated sigma reach as far as Student's t on `n` degrees of freedom there. Cornish-Fisher expansion to
 /// `1 / n^3` (within 2 % of the exact quantile for `n >= 7`, 0.6 % for `n >= 10`); 16 below 2 degrees of freedom.
 ///
-/// Why 1e-4 and not the 1e-3 used first: a campaign of 500,000 hostile centroid sets judges a sigma by the
-/// worst of ~1.1 million axis errors, and with the 1e-3 tail a fit of 8-12 stars passed 5 of its sigmas about
-/// once in 100,000 solves (Student's t on 14 degrees of freedom: 2e-5 per axis); at 1e-4 that rate is about a third,
-/// for a median sigma ~3 % wider on fits of 20 stars (`docs/trust.md`, section 4).
+/// Why 1e-4 and not the 1e-3 used first: a campaign of 500,000 hostile centroid sets judges a sigma by its worst
+/// of ~1.1 million axis errors, and Student's t on 14 degrees of freedom (a fit of 8-9 stars without sigmas)
+/// passes 5 of the 1e-3-calibrated sigmas with probability 2e-5 per axis, at 1e-4 with 7e-6 (scipy). Measured with
+/// the solver's other checks of the same change (`docs/trust-campaigns.md`): right identifications beyond 5 sigma
+/// went from about 8 to 3 in 500,000 sets, the error / sigma RMS from 0.94 to 0.92.
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(n >= 2)` also catches NaN
 pub fn student_tail_factor(n: f64) -> f64 {
     if !(n >= 2.0) {
