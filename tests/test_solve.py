@@ -278,12 +278,9 @@ def reference_boresight_error_rad(q_xyzw: np.ndarray, row: dict[str, str]) -> fl
 
 
 #: Frames not within the acceptance bounds, with what was measured: xfail, not skipped, so that a fix shows up as
-#: XPASS. (roof.jpg and virgo.jpg left this list when `reference.tsv` was corrected for them, as our evidence had
-#: said; tree.jpg's corrected row is 10.1945 +- 0.006 deg wide.)
-KNOWN_MISSES = {
-    "cedar-contrib/tree.jpg": "solved (isolated-detection retry, 12 stars), boresight within 30 arcsec, FOV -0.101 % "
-                              "of the reference (ours +- 0.038 %, the reference's +- 0.06 %): just outside 0.1 %",
-}
+#: XPASS. Empty: roof.jpg and virgo.jpg left it when `reference.tsv` was corrected for them, as our evidence had
+#: said; tree.jpg when the IWC iteration's secant gain let its faint stars converge (FOV -0.101 % -> within 0.1 %).
+KNOWN_MISSES: dict[str, str] = {}
 
 
 def _rows() -> list:

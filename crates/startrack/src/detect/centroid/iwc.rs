@@ -2,7 +2,8 @@
 //!
 //! Algorithm: starting from the ROI centroid, repeat `x <- sum(w s x) / sum(w s)` (and the same for `y`), where
 //! `s = pixel - background` and `w = exp(-r^2 / (2 sigma_w^2))` is centred on the current estimate, until the
-//! step is below 1e-6 px (at most 50 iterations). With `sigma_w` equal to the PSF width the fixed point is the
+//! plain step is below 1e-4 px (at most 50 iterations; the fixed point is then within ~2e-4 px, far below the
+//! 0.005 px floor of any reported sigma). With `sigma_w` equal to the PSF width the fixed point is the
 //! matched-filter (background-limited maximum-likelihood) position of a Gaussian star; the weight makes the
 //! far pixels, which carry only noise, count little. The flux is the background-subtracted sum over the stamp.
 //!
@@ -11,9 +12,13 @@
 //! sensitivities times the pixel variances.
 //!
 //! Iteration speed: the plain step covers only the fraction `sigma_w^2 / (sigma_w^2 + s^2)` of the way to the
-//! fixed point (`s^2` the star's variance, PSF plus 1/12 px^2 for the pixel), so it is scaled by the inverse
-//! (at most x3) when the PSF width is known or estimated: a few iterations instead of about twenty. The fixed
-//! point, hence the result, is the same (convergence is tested on the unscaled step).
+//! fixed point (`s^2` the star's variance, PSF plus 1/12 px^2 for the pixel), so it is scaled by a gain: first
+//! the inverse of that fraction (at most x3) when the PSF width is known or estimated, then by a secant update
+//! from the last two plain steps (at most x5; the plain iteration when they do not contract). The fixed point,
+//! hence the result, is the same (convergence is tested on the unscaled step). On tree.jpg (lit foliage) the
+//! secant gain took the iterations from 7-50 (54 stamps not converged in 50) to 4-9 (all converged), and
+//! detection's instruction count down 42 % (callgrind; orion2.jpg 41 %), together with the 1e-4 px tolerance
+//! (1e-6 before).
 //!
 //! Weight width: `max(PSF sigma, 1 px)` ([`MIN_WEIGHT_SIGMA_PX`], applied by [`super::measure`]). A weight
 //! matched to a narrow PSF aliases the pixel grid: for a pixel-integrated Gaussian of 0.7 px the fixed point
@@ -31,8 +36,10 @@ use super::{Centroid, NoiseModel, Stamp};
 pub const MIN_WEIGHT_SIGMA_PX: f64 = 1.0;
 /// Maximum number of iterations.
 const MAX_ITER: usize = 50;
+/// Largest over-relaxation gain of the iteration.
+const MAX_GAIN: f64 = 5.0;
 /// Convergence tolerance on the step, pixels.
-const TOL_PX: f64 = 1e-6;
+const TOL_PX: f64 = 1e-4;
 
 /// IWC on `stamp` with weight width `sigma_w_px`, starting at `(x_start, y_start)`. `psf_sigma_px` (the PSF
 /// width, if known or estimated) only speeds the iteration up (see the module notes); pass `None` for the
@@ -61,7 +68,7 @@ pub fn centroid(
     let mut gain = psf_sigma_px
         .filter(|s| s.is_finite() && *s > 0.0)
         .map_or(1.0, |s| (1.0 + (s * s + 1.0 / 12.0) / (sigma_w_px * sigma_w_px)).clamp(1.0, 3.0));
-    let mut last_step = f64::INFINITY;
+    let mut last_plain: Option<(f64, f64)> = None;
     let mut converged = false;
     for _ in 0..MAX_ITER {
         fill_weights(&mut wx[..stamp.w], stamp.x0, x, inv2s2);
@@ -83,12 +90,16 @@ pub fn centroid(
             return None;
         }
         let (mut dx, mut dy) = (swx / sw, swy / sw);
-        let step = dx.hypot(dy);
-        if step > 0.9 * last_step && gain > 1.0 {
-            // Not contracting: fall back toward the plain (always contracting near the fixed point) iteration.
-            gain = (0.5 * gain).max(1.0);
+        let step = (dx * dx + dy * dy).sqrt();
+        if let Some((ox, oy)) = last_plain {
+            // Secant update of the gain: a step scaled by `g` leaves the next plain step `r = 1 - g (1 - rho)`
+            // times the last one (`rho` the plain iteration's contraction), so `g / (1 - r)` is the gain that
+            // would have landed on the fixed point. Not contracting (r near or above 1): the plain iteration.
+            let den = ox * ox + oy * oy;
+            let r = (dx * ox + dy * oy) / den;
+            gain = if den > 0.0 && 1.0 - r > 0.05 { (gain / (1.0 - r)).clamp(1.0, MAX_GAIN) } else { 1.0 };
         }
-        last_step = step;
+        last_plain = Some((dx, dy));
         if step < TOL_PX {
             converged = true;
             break;
