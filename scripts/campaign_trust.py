@@ -340,7 +340,8 @@ def _pointed_near(rng: np.random.Generator, center_icrs: np.ndarray, radius_deg:
 
 
 def _solution_fields(res: Any, q_true: np.ndarray) -> dict[str, Any]:
-    d: dict[str, Any] = {"status": res.status, "solved": bool(res.solved), "n_matches": int(res.n_matches)}
+    d: dict[str, Any] = {"status": res.status, "solved": bool(res.solved), "n_matches": int(res.n_matches),
+                         "patterns_tried": res.patterns_tried, "candidates_tried": res.candidates_tried}
     if res.solved:
         d.update(attitude_errors(q_true, res.quaternion_xyzw, res.covariance_cam_rad2))
         d["false_match_probability"] = res.false_match_probability
