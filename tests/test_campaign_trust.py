@@ -165,3 +165,22 @@ def test_blind_search_solves_narrow_deep_fields(seed: int) -> None:
     assert rec["boresight_error_arcsec"] < 5.0
     assert abs(rec["fov_x_deg_solved"] / rec["params"]["fov_x_deg"] - 1) < 1e-3
     assert not ct.is_gross(rec)
+
+
+@pytest.mark.parametrize("seed", [108, 112])
+def test_tracker_acquires_a_narrow_deep_field_lost_in_space(seed: int) -> None:
+    """Issue 11: the tracker's acquisition searches as ``solve`` does for its camera's FOV: a 4-8 deg deep field
+    (rendered from the V <= 9 catalog) is acquired lost-in-space with the deep catalog and the 4-10 deg index
+    (``make_tracker`` with no catalog), to the truth. Over seeds 101-115 the shipped catalog with the 10-30 deg
+    index acquired 13 of 15 (not these two: 4.96 and 4.31 deg) with 11-43 stars matched; this acquires 15 of 15
+    with 31-99."""
+    from startrack import sequences
+
+    t = ct.make_class_trial("narrow_faint", seed)
+    tracker = sequences.make_tracker(None, t["camera"], None, None)
+    res = tracker.step(t["image"], 0.0)
+    assert res.valid, (res.state, res.failure)
+    assert res.n_matched >= 30
+    err = ct.attitude_errors(t["q"], res.quaternion_xyzw, res.covariance_cam_rad2)
+    assert err["boresight_error_arcsec"] < 5.0
+    assert not any(abs(z) >= 5 for z in err["error_over_sigma"])

@@ -432,18 +432,23 @@ def run_series(params: SeriesParams, *, progress: Callable[[int, int], None] | N
 
 
 
-def make_tracker(catalog: Catalog, camera: Camera, gain_e_per_dn: float | None, psf_sigma_px: float | None,
+def make_tracker(catalog: Catalog | None, camera: Camera, gain_e_per_dn: float | None, psf_sigma_px: float | None,
                  acquisition: str = "lost_in_space", prior_q_xyzw: np.ndarray | None = None) -> Tracker:
-    """A :class:`~startrack._core.Tracker` acquiring lost-in-space (default) or around ``prior_q_xyzw``."""
-    if acquisition == "lost_in_space":
-        from startrack.solve import load_index
+    """A :class:`~startrack._core.Tracker` acquiring lost-in-space (default) or around ``prior_q_xyzw``.
 
-        return Tracker(catalog, camera, index=load_index(catalog), gain_e_per_dn=gain_e_per_dn,
-                       psf_sigma_px=psf_sigma_px)
+    ``catalog`` None: the catalog ``solve`` would search a frame of the camera's FOV with (the deeper one for
+    fields narrower than 10 deg, :func:`startrack.solve.acquisition_search`); lost-in-space acquisition uses the
+    index of that FOV's search range."""
+    from startrack.solve import acquisition_search, catalog_for_fov
+
+    if acquisition == "lost_in_space":
+        cat, index = acquisition_search(camera, catalog)
+        return Tracker(cat, camera, index=index, gain_e_per_dn=gain_e_per_dn, psf_sigma_px=psf_sigma_px)
     if acquisition == "prior":
         if prior_q_xyzw is None:
             raise InvalidParameterError("invalid acquisition = 'prior': needs a prior attitude (--prior RA,DEC,ROLL)")
-        return Tracker(catalog, camera, prior_q_xyzw, gain_e_per_dn=gain_e_per_dn, psf_sigma_px=psf_sigma_px)
+        cat = catalog_for_fov(camera.fov_x_deg) if catalog is None else catalog
+        return Tracker(cat, camera, prior_q_xyzw, gain_e_per_dn=gain_e_per_dn, psf_sigma_px=psf_sigma_px)
     raise InvalidParameterError(f"invalid acquisition = {acquisition!r}: must be one of {', '.join(ACQUISITIONS)}")
 
 

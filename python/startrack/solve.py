@@ -137,6 +137,23 @@ def solver_for_catalog(catalog: Catalog, fov_range_deg: tuple[float, float] = DE
     return Solver(catalog, load_index(catalog, float(fov_range_deg[0]), float(fov_range_deg[1])))
 
 
+def acquisition_search(camera: Camera, catalog: Catalog | None = None) -> tuple[Catalog, PatternIndex]:
+    """The catalog and pattern index a lost-in-space acquisition with a known ``camera`` should use: the first of
+    :data:`SEARCH_RANGES_DEG` holding the camera's FOV (the default range when none does), over ``catalog``, or by
+    default the shipped catalog (the deeper :func:`deep_catalog` for ranges up to :data:`DEEP_CATALOG_BELOW_DEG`),
+    as :func:`solve_image` searches a frame of that FOV."""
+    lo, hi = _search_order(camera.fov_x_deg)[0]
+    cat = catalog_for_fov(camera.fov_x_deg) if catalog is None else catalog
+    return cat, load_index(cat, lo, hi)
+
+
+def catalog_for_fov(fov_deg: float) -> Catalog:
+    """The catalog :func:`solve_image` searches a frame ``fov_deg`` wide with: the deeper :func:`deep_catalog`
+    when the first search range holding it ends at most at :data:`DEEP_CATALOG_BELOW_DEG`, else the shipped one."""
+    hi = _search_order(fov_deg)[0][1]
+    return deep_catalog() if hi <= DEEP_CATALOG_BELOW_DEG else load_catalog(DEFAULT_CATALOG_PATH)
+
+
 def _search_order(fov_deg: float | None) -> list[tuple[float, float]]:
     """The :data:`SEARCH_RANGES_DEG` to try for an FOV (all, in order, when it is not known)."""
     if fov_deg is None:

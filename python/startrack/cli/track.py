@@ -125,7 +125,6 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
     from startrack import sequences
     from startrack._core import quaternion_from_pointing
     from startrack.camera import default_camera
-    from startrack.catalog import load_catalog
     from startrack.io.images import read_image
     from startrack.sensor import sensor_from_camera
 
@@ -148,7 +147,7 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
         s = sensor_from_camera(cam)
         given = gain_from(args, None)
         gain, psf_sigma_px = (s.gain_e_per_dn if given is None else given), s.psf_sigma_px
-    tracker = sequences.make_tracker(load_catalog(), cam.camera, gain, psf_sigma_px,
+    tracker = sequences.make_tracker(None, cam.camera, gain, psf_sigma_px,
                                      "lost_in_space" if args.prior is None else "prior",
                                      quaternion_from_pointing(ra, dec, roll))
     params = sequences.SeriesParams(scenario="mount", n_frames=len(files), ra_deg=ra, dec_deg=dec, roll_deg=roll,
