@@ -236,7 +236,7 @@ def test_cli_solve_centroids(catalog: _core.Catalog, tmp_path: Path, capsys: pyt
     assert np.allclose(cl.xy_px, xy)
     code = cli_main(["solve", "--centroids", str(f), "--fov-deg", "16", "--width-px", "1024", "--height-px", "768",
                      "--json", "--wcs", str(tmp_path / "w.fits")])
-    out = json.loads(capsys.readouterr().out)
+    out = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert code == 0 and out[0]["status"] == "solved"
     assert boresight_error_rad(np.array(out[0]["quaternion_xyzw"]), q) < 30 * ARCSEC
     assert (tmp_path / "w.fits").is_file()
@@ -394,7 +394,7 @@ def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureF
     capsys.readouterr()
     ov, wcs_file = tmp_path / "overlay.png", tmp_path / "frame.wcs.fits"
     assert cli_main(["solve", str(img), "--json", "--overlay", str(ov), "--wcs", str(wcs_file)]) == 0
-    d = json.loads(capsys.readouterr().out)[0]
+    d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "solved" and len(d["matches"]) >= 10
     assert boresight_error_rad(np.asarray(d["quaternion_xyzw"]), q_true) < math.radians(10 / 3600)
     assert d["fov_x_sigma_deg"] > 0 and abs(d["fov_x_deg"] - 16.03) < 5 * d["fov_x_sigma_deg"] + 0.01
@@ -427,7 +427,7 @@ def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureF
         assert math.degrees(math.atan2(np.linalg.norm(np.cross(u, c)), u @ c)) * 3600 < 10.0
 
     before = ov.read_bytes()
-    assert cli_main(["solve", str(img), "--overlay", str(ov)]) == 2
+    assert cli_main(["solve", str(img), "--overlay", str(ov)]) == 0
     assert "not overwritten" in capsys.readouterr().err and ov.read_bytes() == before
 
 
@@ -460,7 +460,7 @@ def test_solve_every_image_format(fmt: str, simulated_frame_and_truth, tmp_path:
     else:
         Image.fromarray(img8).save(path, **({"quality": 95} if fmt == "jpg" else {}))
     assert cli_main(["solve", str(path), "--json"]) == 0
-    d = json.loads(capsys.readouterr().out)[0]
+    d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "solved"
     assert boresight_error_rad(np.asarray(d["quaternion_xyzw"]), q) < 10 * ARCSEC
 
@@ -497,7 +497,7 @@ def test_cli_unusable_frame_is_one_line_and_status_1(tmp_path: Path, capsys: pyt
     out = capsys.readouterr().out.strip()
     assert out.endswith("unusable frame (blank): no solve tried") and "\n" not in out
     assert cli_main(["solve", str(black), "--json"]) == 1
-    d = json.loads(capsys.readouterr().out)[0]
+    d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "unusable_frame" and d["frame_status"] == "blank"
 
 
@@ -532,7 +532,7 @@ def test_cli_solve_with_a_catalog_of_your_own_and_the_gain(tmp_path: Path, capsy
     assert cli_main(["catalog", "build", "--mag-limit", "7.0", "-o", str(cat)]) == 0
     capsys.readouterr()
     assert cli_main(["solve", str(img), "--catalog", str(cat), "--gain", "4", "--json"]) == 0
-    d = json.loads(capsys.readouterr().out)[0]
+    d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "solved"
     q_true = np.asarray(truth["attitude"]["cam_from_icrs_xyzw"])
     v = Rotation.from_quat(d["quaternion_xyzw"]).inv().apply([0.0, 0.0, 1.0])

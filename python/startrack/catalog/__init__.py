@@ -15,6 +15,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+import numpy.typing as npt
+
 from startrack._core import Catalog, FieldStars
 from startrack.catalog.compile import (
     DEFAULT_EPOCH_JYEAR,
@@ -44,7 +47,16 @@ def load_catalog(path: str | os.PathLike[str] | None = None) -> Catalog:
     return Catalog.open(os.fspath(DEFAULT_CATALOG_PATH if path is None else path))
 
 
+def ra_dec_deg(v_icrs: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """ICRS directions (shape (N, 3), any length) -> right ascension in [0, 360) and declination, degrees (N,)."""
+    v = np.asarray(v_icrs, dtype=np.float64).reshape(-1, 3)
+    ra = np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360.0
+    dec = np.degrees(np.arctan2(v[:, 2], np.hypot(v[:, 0], v[:, 1])))
+    return ra, dec
+
+
 __all__ = [
+    "ra_dec_deg",
     "DEFAULT_CATALOG_PATH",
     "DEFAULT_EPOCH_JYEAR",
     "DEFAULT_MAG_LIMIT_V",

@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def run(args: argparse.Namespace) -> int:
     from startrack import quaternion_from_pointing
     from startrack.camera import default_camera, load_camera
-    from startrack.catalog import load_catalog
+    from startrack.catalog import load_catalog, ra_dec_deg
     from startrack.errors import UsageError
 
     for name, value in (("--ra-deg", args.ra_deg), ("--dec-deg", args.dec_deg), ("--roll-deg", args.roll_deg)):
@@ -46,8 +46,7 @@ def run(args: argparse.Namespace) -> int:
     q = quaternion_from_pointing(args.ra_deg, args.dec_deg, args.roll_deg)
     field = catalog.stars_in_field(desc.camera, q, mag_limit_v=args.mag_limit)
     v_icrs = catalog.v_icrs[field.catalog_index]
-    ra_deg = np.degrees(np.arctan2(v_icrs[:, 1], v_icrs[:, 0])) % 360.0
-    dec_deg = np.degrees(np.arctan2(v_icrs[:, 2], np.hypot(v_icrs[:, 0], v_icrs[:, 1])))
+    ra_deg, dec_deg = ra_dec_deg(v_icrs)
     if args.json:
         doc = {
             "pointing": {"ra_deg": args.ra_deg, "dec_deg": args.dec_deg, "roll_deg": args.roll_deg},

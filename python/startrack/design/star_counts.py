@@ -153,6 +153,7 @@ def catalog_fov_statistics(catalog: Catalog, camera: Camera, *, detectable: npt.
     FovStatistics
     """
     from startrack._core import quaternion_from_pointing
+    from startrack.catalog import ra_dec_deg
 
     n = len(catalog)
     if detectable is None:
@@ -166,8 +167,7 @@ def catalog_fov_statistics(catalog: Catalog, camera: Camera, *, detectable: npt.
     if mask.any():
         mag = catalog.mag_v
         mag_limit = float(np.max(mag[mask]))  # no star fainter than every detectable one can count
-        ra_deg = np.degrees(np.arctan2(b[:, 1], b[:, 0]))
-        dec_deg = np.degrees(np.arctan2(b[:, 2], np.hypot(b[:, 0], b[:, 1])))
+        ra_deg, dec_deg = ra_dec_deg(b)
         roll_deg = np.degrees(roll)
         for i in range(b.shape[0]):
             q = quaternion_from_pointing(float(ra_deg[i]), float(dec_deg[i]), float(roll_deg[i]))
