@@ -102,3 +102,28 @@ def test_patterns_conflicts_and_overwrite(tmp_path: Path, capsys: pytest.Capture
     assert "not overwritten" in capsys.readouterr().err and wcs.read_bytes() == b"mine"
     assert cli_main(["solve", str(tmp_path / "f0.fits"), "--wcs", "--overwrite"]) == 0
     assert wcs.read_bytes() != b"mine"
+
+
+def test_camera_default_and_a_bad_input_in_a_batch(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`--camera default` is the shipped camera on solve and detect; in a batch an input the solver refuses (a frame
+    of another size than the camera) is an error line, the others still solve, and the status is 1."""
+    from astropy.io import fits
+
+    from startrack.camera import default_camera
+    from startrack.simulate import simulate_frame
+
+    good = tmp_path / "good.fits"
+    fits.PrimaryHDU(simulate_frame(default_camera(), np.array([0.1, 0.2, 0.3, 0.927]) / np.linalg.norm(
+        [0.1, 0.2, 0.3, 0.927]), seed=5).image).writeto(good)
+    small = tmp_path / "small.fits"
+    fits.PrimaryHDU(np.full((64, 80), 100, np.uint16)).writeto(small)
+    assert cli_main(["solve", str(good), "--camera", "default"]) == 0
+    assert "(camera)" in capsys.readouterr().out
+    assert cli_main(["detect", str(good), "--camera", "default"]) == 0
+    capsys.readouterr()
+    assert cli_main(["solve", str(good), str(small), "--camera", "default"]) == 1
+    cap = capsys.readouterr()
+    assert "small.fits: error: shape mismatch" in cap.out and "good.fits: solved" in cap.out
+    assert "2 inputs: 1 solved, 1 not solved" in cap.err
+    assert cli_main(["solve", str(small), "--camera", "default"]) == 2
+    assert "shape mismatch" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from startrack import _core
-from startrack.cli.sensor_options import add_sensor_options, gain_from
+from startrack.cli.sensor_options import add_sensor_options, camera_from, gain_from
 from startrack.errors import UsageError
 from startrack.io.images import load_image
 from startrack.io.overlay import GREEN, RED, Marks, write_overlay_png
@@ -75,9 +75,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--local-background must be 0 (off) or a cell of 8..=1048576 px, got {args.local_background}")
     if not 1 <= args.max_stars <= 1_000_000:
         raise UsageError(f"--max-stars must be an integer in 1..=1000000, got {args.max_stars}")
-    from startrack.camera import load_camera
 
-    gain = gain_from(args, load_camera(args.camera) if args.camera is not None else None)
+    gain = gain_from(args, camera_from(args.camera))
     img = load_image(args.image)
     t0 = time.perf_counter()
     det = _core.detect_stars(

@@ -19,9 +19,20 @@ from startrack.errors import UsageError
 def add_sensor_options(p: argparse.ArgumentParser) -> None:
     """Adds ``--camera FILE.toml`` and ``--gain``."""
     p.add_argument("--camera", type=Path, default=None, metavar="FILE.toml",
-                   help="camera description file (its [detector] gain_e_per_dn is used)")
+                   help="camera description file, or 'default' for the shipped camera (its [detector] "
+                        "gain_e_per_dn is used)")
     p.add_argument("--gain", type=float, default=None, metavar="E_PER_DN",
                    help="sensor gain, electrons per DN (default: the camera file's [detector] gain_e_per_dn, else none)")
+
+
+def camera_from(path: Path | str | None) -> Any:
+    """The camera description of a ``--camera`` value: None for None, the shipped default camera for
+    ``default``, else the file read by :func:`startrack.camera.load_camera`."""
+    if path is None:
+        return None
+    from startrack.camera import default_camera, load_camera
+
+    return default_camera() if str(path) == "default" else load_camera(path)
 
 
 def gain_from(args: argparse.Namespace, camera_desc: Any) -> float | None:

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from startrack.cli.sensor_options import add_sensor_options, gain_from
+from startrack.cli.sensor_options import add_sensor_options, camera_from, gain_from
 from startrack.solve import DEFAULT_MAX_CENTROIDS, format_probability
 
 
@@ -74,6 +74,8 @@ def _optics_line(d: dict[str, Any]) -> str:
 
 
 def _text(name: str, d: dict[str, Any]) -> str:
+    if d["status"] == "error":
+        return f"{name}: error: {d['error']}"
     if d["status"] == "skipped":
         return f"{name}: skipped (its outputs exist)"
     if d["status"] == "unusable_frame":
@@ -103,7 +105,6 @@ def _text(name: str, d: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from startrack.camera import load_camera
     from startrack.cli.batch import expand_inputs, plan_outputs
     from startrack.errors import UsageError
 
@@ -128,12 +129,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--overlay needs images (not --centroids)")
     plan = plan_outputs([p for _, p in inputs], {"wcs": args.wcs, "corr": args.corr, "overlay": args.overlay},
                         args.out_dir, args.overwrite)
-    camera = load_camera(args.camera) if args.camera is not None else None  # errors here, before any solve
+    camera = camera_from(args.camera)  # errors here, before any solve
     opts = {
         "camera_path": args.camera, "gain": gain_from(args, camera), "catalog": args.catalog,
         "fov_deg": args.fov_deg, "fov_max_error_deg": _fov_error(args.fov_deg, args.fov_max_error_deg),
         "max_centroids": args.max_centroids, "timeout_s": args.timeout_s, "width_px": args.width_px,
         "height_px": args.height_px, "overwrite": plan.overwrite,
+        "batch": len(inputs) > 1,
     }
     if args.catalog is not None and not args.catalog.is_file():
         raise UsageError(f"{args.catalog}: no such catalog file")
@@ -189,9 +191,7 @@ def _context(opts: dict[str, Any]) -> tuple[Any, Any]:
     """The camera and solver of ``opts``, made once per process."""
     key = (opts["camera_path"], opts["catalog"])
     if key not in _SOLVE_CONTEXT:
-        from startrack.camera import load_camera
-
-        camera = load_camera(opts["camera_path"]) if opts["camera_path"] is not None else None
+        camera = camera_from(opts["camera_path"])
         solver = None
         if opts["catalog"] is not None:
             from startrack.catalog import load_catalog
@@ -204,7 +204,23 @@ def _context(opts: dict[str, Any]) -> tuple[Any, Any]:
 
 def solve_one(job: tuple[str, Path, dict[str, Path], dict[str, Any]]) -> dict[str, Any]:
     """Solves one input and writes its outputs: the JSON dict of the result with ``input``, ``outcome``
-    (solved / not_solved / skipped), ``outputs`` (kind -> path written) and ``messages`` (lines for stderr)."""
+    (solved / not_solved / skipped), ``outputs`` (kind -> path written) and ``messages`` (lines for stderr). An
+    input the readers or the solver refuse (a broken file, a frame of another size than ``--camera``) is
+    ``not_solved`` with status ``error`` and the reason, and the batch goes on; with a single input the error is
+    raised (one line, status 2)."""
+    from startrack.errors import StartrackError
+
+    try:
+        return _solve_one(job)
+    except StartrackError as e:
+        if not job[3]["batch"]:
+            raise
+        name = os.fspath(job[1])
+        return {"input": name, "status": "error", "error": str(e), "outcome": "not_solved", "outputs": {},
+                "messages": []}
+
+
+def _solve_one(job: tuple[str, Path, dict[str, Path], dict[str, Any]]) -> dict[str, Any]:
     from startrack.cli.batch import claim, write_corr
     from startrack.solve import (
         read_centroids_csv,

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from startrack.cli.sensor_options import add_sensor_options, gain_from
+from startrack.cli.sensor_options import add_sensor_options, camera_from, gain_from
 from startrack.errors import ImageFileError, InvalidParameterError
 
 IMAGE_SUFFIXES = (".fits", ".fit", ".fts", ".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".npy")
@@ -137,10 +137,8 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
     if len(files) < 2:
         raise InvalidParameterError(f"{folder} holds {len(files)} frames; at least 2 needed")
     ra, dec, roll = (0.0, 0.0, 0.0) if args.prior is None else _prior(args.prior)
-    if args.camera is not None:
-        from startrack.camera import load_camera
-
-        cam = load_camera(args.camera)
+    if args.camera is not None and str(args.camera) != "default":
+        cam = camera_from(args.camera)
         gain, psf_sigma_px = gain_from(args, cam), None
     else:
         cam = default_camera()
