@@ -127,3 +127,38 @@ def test_camera_default_and_a_bad_input_in_a_batch(tmp_path: Path, capsys: pytes
     assert "2 inputs: 1 solved, 1 not solved" in cap.err
     assert cli_main(["solve", str(small), "--camera", "default"]) == 2
     assert "shape mismatch" in capsys.readouterr().err
+
+
+def test_mirrored_copies_of_the_shared_frames_solve_with_parity(tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 13: a left-right mirrored copy of every shared frame solves, reports parity -1, and its WCS maps each
+    identified star of the mirrored image within its residual (plus 0.05") of its catalog position."""
+    from astropy.io import fits
+    from astropy.wcs import FITSFixedWarning, WCS
+    from PIL import Image
+
+    from startrack.io import load_image
+
+    frames = sorted(p for f in _sky_folders() for p in f.iterdir() if p.suffix.lower() in (".jpg", ".tiff"))
+    src = tmp_path / "mirrored"
+    src.mkdir()
+    for p in frames:
+        px = load_image(p).pixels[:, ::-1]
+        bits = np.uint16 if px.max() > 255 else np.uint8
+        Image.fromarray(np.clip(px, 0, np.iinfo(bits).max).astype(bits)).save(src / (p.stem + ".png"))
+    out = tmp_path / "out"
+    code = cli_main(["solve", str(src), "--wcs", "--corr", "--out-dir", str(out), "--json", "--jobs", "2"])
+    docs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert len(docs) == len(frames) == 21
+    assert [d["input"] for d in docs if d["status"] != "solved"] == [] and code == 0
+    assert all(d["parity"] == -1 for d in docs)
+    for d in docs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FITSFixedWarning)
+            w = WCS(fits.getheader(d["outputs"]["wcs"]))
+        for r in csv.DictReader(open(d["outputs"]["corr"])):
+            ra, dec = w.all_pix2world([[float(r["x_px"]) + 0.5, float(r["y_px"]) + 0.5]], 1)[0]
+            a, b = math.radians(ra), math.radians(dec)
+            c, e = math.radians(float(r["ra_deg"])), math.radians(float(r["dec_deg"]))
+            sep = math.acos(min(1.0, math.sin(b) * math.sin(e) + math.cos(b) * math.cos(e) * math.cos(a - c)))
+            assert math.degrees(sep) * 3600 <= float(r["residual_arcsec"]) + 0.05, (d["input"], r["hip"])

@@ -308,6 +308,11 @@ class ImageSolution:
     detect_time_s, solve_time_s, total_time_s : float
         Wall-clock times: detection (every attempt), the solver (every attempt), and image read + detection +
         solve.
+    parity : int
+        1, or -1 when the image solved only mirrored left-right (a diagonal mirror, a flipped FITS): then
+        ``result`` (its attitude, its match pixels) is that of the mirrored image, whose pixel ``(x, y)`` is the
+        image's ``(width_px - x, y)``; ``xy_px`` and :meth:`image_px` are in the image's own pixels, and
+        :func:`wcs_header` with ``parity=-1`` maps the image's pixels.
     """
 
     result: SolveResult
@@ -320,6 +325,19 @@ class ImageSolution:
     detect_time_s: float
     solve_time_s: float
     total_time_s: float
+    parity: int = 1
+
+    def image_px(self, xy_px: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Pixels of the solved frame (e.g. ``result.match_xy_px``), shape (N, 2) -> the image's own pixels."""
+        return mirror_px(xy_px, self.width_px) if self.parity < 0 else np.asarray(xy_px, np.float64).reshape(-1, 2)
+
+
+def mirror_px(xy_px: npt.ArrayLike, width_px: int) -> npt.NDArray[np.float64]:
+    """Pixel positions (N, 2) under a left-right mirror of a frame ``width_px`` wide: ``(x, y) -> (W - x, y)``
+    (pixel ``i`` spans ``[i, i + 1]``, so column ``i`` goes to ``W - 1 - i``)."""
+    xy = np.array(xy_px, dtype=np.float64).reshape(-1, 2)
+    xy[:, 0] = width_px - xy[:, 0]
+    return xy
 
 
 def read_image(path: str | os.PathLike[str]) -> npt.NDArray[Any]:
@@ -339,6 +357,7 @@ def solve_image(
     timeout_s: float | None = DEFAULT_TIMEOUT_S,
     gain_e_per_dn: float | None = None,
     solver: Solver | None = None,
+    mirror: bool = True,
 ) -> ImageSolution:
     """Image (a file name or a 2-D array) -> attitude, by the core's image solver (:meth:`Solver.solve_image`).
 
@@ -354,6 +373,7 @@ def solve_image(
     the ranges that hold its FOV; ``timeout_s`` bounds them all together. ``solver`` (e.g.
     :func:`solver_for_catalog`) replaces all of them. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma
     include its own photon noise (without it the solver inflates its covariance by the fit's reduced chi-square).
+    ``mirror``: when nothing matches, search the left-right mirror too (``ImageSolution.parity`` says which solved).
     """
     from startrack.io import load_image
 
@@ -404,9 +424,30 @@ def solve_image(
         solve_s += out.result.solve_time_s
         if out.result.status != "no_match":
             break
+    parity = 1
+    if mirror and out.result.status == "no_match":
+        # Nothing matched: the same searches on the left-right mirror (the sky seen through a diagonal mirror, or
+        # a FITS written bottom-up and read top-down, has the other handedness; no rotation maps it onto the sky).
+        mirrored = np.ascontiguousarray(pixels[:, ::-1])
+        for k, stage in enumerate(stages):
+            budget = None if timeout_s is None else timeout_s - (time.perf_counter() - t_start)
+            if budget is not None and budget <= 0.0:
+                break
+            m_out = stage[0].solve_image(
+                mirrored, camera=cam, fov_estimate_deg=None if fov_deg is None else float(fov_deg),
+                fov_max_error_deg=float(fov_max_error_deg), timeout_s=budget, max_centroids=int(max_centroids),
+                saturation_dn=saturation, gain_e_per_dn=gain_e_per_dn, also=stage[1:])
+            detect_s += m_out.detect_time_s
+            solve_s += m_out.result.solve_time_s
+            if m_out.result.solved:
+                out, parity = m_out, -1
+                break
+            if m_out.result.status != "no_match":
+                break
     res = out.result
-    return ImageSolution(res, out.xy_px, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,
-                         detect_s, solve_s, time.perf_counter() - t0)
+    xy = mirror_px(out.xy_px, int(w)) if parity < 0 else out.xy_px
+    return ImageSolution(res, xy, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,
+                         detect_s, solve_s, time.perf_counter() - t0, parity)
 
 
 #: Largest SIP order :func:`wcs_header` tries, and the grid error (pixels) at which it stops raising the order.
@@ -430,10 +471,11 @@ def _sip_fit(u: npt.NDArray[np.float64], v: npt.NDArray[np.float64], du: npt.NDA
     return c[:, 0], c[:, 1], err
 
 
-def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any = None) -> Header:
+def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any = None, parity: int = 1) -> Header:
     """A FITS WCS header (TAN, or TAN-SIP when the solution's camera model has distortion) of a solved frame.
 
-    The camera model is ``camera`` when given, else the solved one: a centred pinhole with the solved focal length
+    ``parity=-1`` (:attr:`ImageSolution.parity`): ``result`` solved the left-right mirrored image and the header maps
+    the image's own pixels. The camera model is ``camera`` when given, else the solved one: a centred pinhole with the solved focal length
     and, in FOV mode, the fitted radial ``distortion_k1``. CRPIX is the principal point, CRVAL the boresight, the
     CD matrix the pinhole scale and orientation there. With distortion, the SIP polynomials (forward A/B and
     inverse AP/BP) are fitted on a 41 x 41 grid of pixels over the frame against the model's exact rays, raising
@@ -481,7 +523,7 @@ def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any =
     hdr["IMAGEH"] = int(height_px)
     if not distorted:
         hdr["COMMENT"] = "startrack lost-in-space solution (pinhole camera model: no distortion terms)"
-        return hdr
+        return _mirrored_header(hdr, width_px) if parity < 0 else hdr
     gx, gy = np.meshgrid(np.linspace(0.0, width_px, 41), np.linspace(0.0, height_px, 41))
     pix = np.column_stack([gx.ravel(), gy.ravel()])
     rays = cam.pixel_to_ray(pix)
@@ -503,7 +545,25 @@ def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any =
             hdr[f"{prefix}_{pp}_{qq}"] = float(c)
     hdr["COMMENT"] = "startrack lost-in-space solution; SIP terms represent the camera model's distortion"
     hdr["COMMENT"] = f"SIP fit over the frame: worst error {err:.4f} px forward, {err_inv:.4f} px inverse"
-    return hdr
+    return _mirrored_header(hdr, width_px) if parity < 0 else hdr
+
+
+def _mirrored_header(hdr: Header, width_px: int) -> Header:
+    """The WCS of a solution of the left-right mirrored frame as the WCS of the image itself: FITS column
+    ``x' = W + 1 - x``, so ``u' = -u`` about CRPIX1 -> ``W + 1 - CRPIX1``, the CD matrix's first column negated, and
+    each SIP term ``u^p v^q`` of the x correction times ``-(-1)^p`` (of the y correction times ``(-1)^p``)."""
+    out = hdr.copy()
+    out["CRPIX1"] = width_px + 1.0 - float(hdr["CRPIX1"])
+    out["CD1_1"] = -float(hdr["CD1_1"])
+    out["CD2_1"] = -float(hdr["CD2_1"])
+    for key in list(hdr.keys()):
+        parts = key.split("_")
+        if len(parts) == 3 and parts[0] in ("A", "B", "AP", "BP") and parts[1].isdigit() and parts[2].isdigit():
+            p = int(parts[1])
+            sign = -((-1) ** p) if parts[0] in ("A", "AP") else (-1) ** p
+            out[key] = sign * float(hdr[key])
+    out["COMMENT"] = "parity -1: the image solved mirrored left-right; this WCS maps the image's own pixels"
+    return out
 
 
 def save_overlay(

@@ -106,12 +106,13 @@ def claim(path: Path, overwrite: bool) -> bool:
     return True
 
 
-def write_corr(path: Path, result: object, catalogs: list[object]) -> None:
-    """The identified stars of a solved ``result`` as CSV (:data:`CORR_COLUMNS`): the centroid, the HIP number, the
-    catalog star's ICRS direction at the catalog epoch and V magnitude (looked up by HIP in the first of
-    ``catalogs`` that has it), and the residual."""
+def write_corr(path: Path, result: object, catalogs: list[object], xy_px: np.ndarray | None = None) -> None:
+    """The identified stars of a solved ``result`` as CSV (:data:`CORR_COLUMNS`): the centroid (``xy_px``, else the
+    result's match pixels), the HIP number, the catalog star's ICRS direction at the catalog epoch and V magnitude
+    (looked up by HIP in the first of ``catalogs`` that has it), and the residual."""
     hips = np.asarray(result.match_hip, dtype=np.int64)  # type: ignore[attr-defined]
-    xy = np.asarray(result.match_xy_px, dtype=np.float64).reshape(-1, 2)  # type: ignore[attr-defined]
+    xy = np.asarray(result.match_xy_px if xy_px is None else xy_px,  # type: ignore[attr-defined]
+                    dtype=np.float64).reshape(-1, 2)
     res = np.asarray(result.match_residual_arcsec, dtype=np.float64)  # type: ignore[attr-defined]
     lookup: dict[int, tuple[float, float, float]] = {}
     for cat in reversed(catalogs):

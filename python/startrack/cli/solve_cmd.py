@@ -98,6 +98,9 @@ def _text(name: str, d: dict[str, Any]) -> str:
         f"  1-sigma x, y, roll = {s[0]:.2f}, {s[1]:.2f}, {s[2]:.2f} arcsec; RMS residual {d['rms_residual_arcsec']:.2f} arcsec",
         f"  {len(d['matches'])} stars identified, false-match probability {format_probability(d['false_match_probability'])}",
     ]
+    if d.get("parity", 1) < 0:
+        lines.append("  parity -1: solved mirrored left-right (the attitude and match pixels are the mirrored image's; "
+                     "the WCS and --corr map the image's own pixels)")
     if "detect_time_s" in d:
         retry = "" if d.get("detection_attempt", "primary") == "primary" else f" ({d['detection_attempt']} retry)"
         lines.append(f"  detection {d['detect_time_s'] * 1e3:.1f} ms{retry}, total {d['total_time_s'] * 1e3:.1f} ms")
@@ -223,6 +226,7 @@ def solve_one(job: tuple[str, Path, dict[str, Path], dict[str, Any]]) -> dict[st
 def _solve_one(job: tuple[str, Path, dict[str, Path], dict[str, Any]]) -> dict[str, Any]:
     from startrack.cli.batch import claim, write_corr
     from startrack.solve import (
+        mirror_px,
         read_centroids_csv,
         read_image,
         result_to_dict,
@@ -244,14 +248,18 @@ def _solve_one(job: tuple[str, Path, dict[str, Path], dict[str, Any]]) -> dict[s
         sol = solve_image(path, camera=camera, fov_deg=opts["fov_deg"], fov_max_error_deg=opts["fov_max_error_deg"],
                           max_centroids=opts["max_centroids"], timeout_s=opts["timeout_s"], gain_e_per_dn=opts["gain"],
                           solver=solver)
-        res, w, h = sol.result, sol.width_px, sol.height_px
+        res, w, h, parity = sol.result, sol.width_px, sol.height_px, sol.parity
         d = result_to_dict(res)
         d.update(detect_time_s=sol.detect_time_s, total_time_s=sol.total_time_s, n_detections=len(sol.xy_px),
-                 frame_status=sol.frame_status, detection_attempt=sol.attempt)
+                 frame_status=sol.frame_status, detection_attempt=sol.attempt, parity=parity)
+        if parity < 0:
+            for m, (x, _) in zip(d.get("matches", []), sol.image_px(res.match_xy_px), strict=True):
+                m["x_px"] = float(x)
     else:
         cl = read_centroids_csv(path)
         w, h = (camera.width_px, camera.height_px) if camera is not None else (opts["width_px"], opts["height_px"])
         n = max(opts["max_centroids"], 4)
+        parity = 1
         res = solve_centroids(cl.xy_px[:n], camera=camera, width_px=w, height_px=h, fov_deg=opts["fov_deg"],
                               fov_max_error_deg=opts["fov_max_error_deg"],
                               sigma_px=None if cl.sigma_px is None else cl.sigma_px[:n], timeout_s=opts["timeout_s"],
@@ -271,9 +279,13 @@ def _solve_one(job: tuple[str, Path, dict[str, Path], dict[str, Any]]) -> dict[s
             from astropy.io import fits
 
             # Header only (NAXIS = 0), as astrometry.net's .wcs.
-            fits.PrimaryHDU(header=wcs_header(res, w, h, camera)).writeto(out, overwrite=True)
+            fits.PrimaryHDU(header=wcs_header(res, w, h, camera, parity=parity)).writeto(out, overwrite=True)
         elif out_kind == "corr":
-            write_corr(out, res, _corr_catalogs(opts["catalog"]))
+            xy = sol.image_px(res.match_xy_px) if kind == "image" else None
+            write_corr(out, res, _corr_catalogs(opts["catalog"]), xy)
+        elif parity < 0:
+            # Drawn on the mirrored image, as it solved (its labels stay readable).
+            save_overlay(read_image(path)[:, ::-1], res, out, mirror_px(sol.xy_px, w))
         else:
             save_overlay(read_image(path), res, out, sol.xy_px)
         written[out_kind] = os.fspath(out)
