@@ -162,3 +162,28 @@ def test_mirrored_copies_of_the_shared_frames_solve_with_parity(tmp_path: Path,
             c, e = math.radians(float(r["ra_deg"])), math.radians(float(r["dec_deg"]))
             sep = math.acos(min(1.0, math.sin(b) * math.sin(e) + math.cos(b) * math.cos(e) * math.cos(a - c)))
             assert math.degrees(sep) * 3600 <= float(r["residual_arcsec"]) + 0.05, (d["input"], r["hip"])
+
+
+def test_image_solution_helpers_round_trip() -> None:
+    """`ImageSolution.wcs()`, `pixel_to_sky`, `sky_to_pixel` and `rotation()` agree with each other and with the
+    matches: pixel -> sky -> pixel within 1e-6 px, each match's sky position within its residual of the catalog's."""
+    from startrack.camera import default_camera
+    from startrack.catalog import load_catalog, ra_dec_deg
+    from startrack.simulate import simulate_frame
+    from startrack.solve import solve_image
+
+    q = np.array([0.3, -0.2, 0.1, 0.927])
+    q /= np.linalg.norm(q)
+    sol = solve_image(simulate_frame(default_camera(), q, seed=8).image)
+    assert sol.result.solved and sol.parity == 1
+    xy = sol.image_px(sol.result.match_xy_px)
+    ra, dec = sol.pixel_to_sky(xy)
+    assert np.allclose(sol.sky_to_pixel(ra, dec), xy, atol=1e-6)
+    cat = load_catalog()
+    cra, cdec = ra_dec_deg(cat.v_icrs[np.asarray(sol.result.match_catalog_index)])
+    sep = np.degrees(np.arccos(np.clip(np.sin(np.radians(dec)) * np.sin(np.radians(cdec)) + np.cos(np.radians(dec))
+                                       * np.cos(np.radians(cdec)) * np.cos(np.radians(ra - cra)), -1, 1))) * 3600
+    assert np.all(sep <= np.asarray(sol.result.match_residual_arcsec) + 0.05)
+    boresight = sol.rotation().inv().apply([0.0, 0.0, 1.0])
+    assert np.allclose(ra_dec_deg(boresight)[0], sol.result.ra_deg) and np.allclose(ra_dec_deg(boresight)[1],
+                                                                                     sol.result.dec_deg)

@@ -331,6 +331,38 @@ class ImageSolution:
         """Pixels of the solved frame (e.g. ``result.match_xy_px``), shape (N, 2) -> the image's own pixels."""
         return mirror_px(xy_px, self.width_px) if self.parity < 0 else np.asarray(xy_px, np.float64).reshape(-1, 2)
 
+    def wcs(self) -> Any:
+        """The solution as an ``astropy.wcs.WCS`` of the image's own pixels (:func:`wcs_header`; FITS pixel
+        coordinates, ours + 0.5). UsageError when not solved."""
+        import warnings
+
+        from astropy.wcs import WCS, FITSFixedWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FITSFixedWarning)
+            return WCS(wcs_header(self.result, self.width_px, self.height_px, parity=self.parity))
+
+    def pixel_to_sky(self, xy_px: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Image pixels (N, 2), project convention -> (RA, Dec) in degrees, each (N,), through :meth:`wcs`."""
+        xy = np.asarray(xy_px, np.float64).reshape(-1, 2) + 0.5
+        sky = self.wcs().all_pix2world(xy, 1)
+        return np.asarray(sky[:, 0]), np.asarray(sky[:, 1])
+
+    def sky_to_pixel(self, ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(RA, Dec) in degrees, each (N,) -> image pixels (N, 2), project convention, through :meth:`wcs`."""
+        radec = np.column_stack([np.ravel(ra_deg), np.ravel(dec_deg)]).astype(np.float64)
+        return np.asarray(self.wcs().all_world2pix(radec, 1)) - 0.5
+
+    def rotation(self) -> Any:
+        """``cam_from_icrs`` as a ``scipy.spatial.transform.Rotation`` (of the mirrored camera when ``parity`` is
+        -1). UsageError when not solved."""
+        from scipy.spatial.transform import Rotation
+
+        q = self.result.quaternion_xyzw
+        if q is None:
+            raise UsageError(f"no attitude for an unsolved frame (status {self.result.status})")
+        return Rotation.from_quat(q)
+
 
 def mirror_px(xy_px: npt.ArrayLike, width_px: int) -> npt.NDArray[np.float64]:
     """Pixel positions (N, 2) under a left-right mirror of a frame ``width_px`` wide: ``(x, y) -> (W - x, y)``
