@@ -323,6 +323,17 @@ impl Camera {
     /// Errors with [`Error::NotImaged`] if the ray is not finite, does not point in front of the camera
     /// (`z <= 0`), lies outside the distortion's domain, or does not meet the tilted focal plane.
     pub fn ray_to_pixel(&self, v_cam: &Vector3<f64>) -> Result<[f64; 2]> {
+        let px = self.project(v_cam)?;
+        if px.iter().all(|c| c.is_finite()) {
+            Ok(px)
+        } else {
+            // A ray a hair in front of the lens plane lands beyond any sensor (the position overflows).
+            Err(Error::NotImaged(format!("direction {:?} is too far from the boresight to image", v_cam.as_slice())))
+        }
+    }
+
+    /// [`Camera::ray_to_pixel`] before the check that the position is finite.
+    fn project(&self, v_cam: &Vector3<f64>) -> Result<[f64; 2]> {
         if !(v_cam.z > 0.0) || !v_cam.iter().all(|c| c.is_finite()) {
             return Err(Error::NotImaged(format!("direction {:?} is not in front of the camera", v_cam.as_slice())));
         }
@@ -354,15 +365,19 @@ impl Camera {
     pub fn pixel_to_ray(&self, p_px: [f64; 2]) -> Result<Vector3<f64>> {
         require_finite("x_px", p_px[0])?;
         require_finite("y_px", p_px[1])?;
-        if self.pinhole {
+        let v = if self.pinhole {
             let p = &self.params;
             let du = p_px[0] - p.principal_point_px[0];
             let dw = p_px[1] - p.principal_point_px[1];
-            return Ok(Vector3::new(du, dw, p.focal_length_px).normalize());
-        }
-        let abd = self.plane_to_normalised(p_px)?;
-        let ab = self.undistort(abd, p_px)?;
-        Ok(Vector3::new(ab[0], ab[1], 1.0).normalize())
+            Vector3::new(du, dw, p.focal_length_px)
+        } else {
+            let abd = self.plane_to_normalised(p_px)?;
+            let ab = self.undistort(abd, p_px)?;
+            Vector3::new(ab[0], ab[1], 1.0)
+        };
+        unit_ray(v).ok_or_else(|| {
+            Error::NotImaged(format!("pixel ({}, {}) is too far from the principal point to invert", p_px[0], p_px[1]))
+        })
     }
 
     /// Batch [`Camera::pixel_to_ray`]: clears `out` and pushes one unit ray per pixel. A pixel that gives an error
@@ -557,6 +572,16 @@ impl Camera {
     }
 }
 
+/// `v / |v|` computed without overflow (scaled by the largest component first, so a finite vector with
+/// components near `f64::MAX` still gives a unit vector); `None` for a non-finite or zero vector.
+fn unit_ray(v: Vector3<f64>) -> Option<Vector3<f64>> {
+    if !v.iter().all(|c| c.is_finite()) {
+        return None;
+    }
+    let m = v.amax();
+    if m > 0.0 { Some((v / m).normalize()) } else { None }
+}
+
 /// Focal length in pixels that gives a full field of view `fov_rad` across `extent_px` pixels (pinhole).
 pub fn focal_length_px_from_fov(fov_rad: f64, extent_px: f64) -> Result<f64> {
     require_positive("extent_px", extent_px)?;
@@ -578,6 +603,38 @@ pub fn fov_from_focal_length_px(focal_length_px: f64, extent_px: f64) -> Result<
 mod tests {
     use super::*;
     use crate::units::ARCSEC;
+
+    /// Found by the `attitude_camera` fuzz target: a finite pixel near `-f64::MAX` gave the ray
+    /// `[NaN, 0, 0]` (the norm overflowed), and a ray a hair in front of the lens plane the pixel `[-inf, inf]`.
+    #[test]
+    fn extreme_pixels_and_rays_are_finite_or_errors() {
+        let pinhole = Camera::new(CameraParams::pinhole(1024, 768, 3000.0)).unwrap();
+        let mut distorted = CameraParams::pinhole(1024, 768, 3000.0);
+        distorted.distortion.k1 = 0.05;
+        let distorted = Camera::new(distorted).unwrap();
+        let mut tilted = CameraParams::pinhole(1024, 768, 3000.0);
+        tilted.tilt.about_x_rad = 0.01;
+        tilted.principal_point_px = [600.0, 400.0];
+        let tilted = Camera::new(tilted).unwrap();
+        for cam in [&pinhole, &distorted, &tilted] {
+            for p in
+                [[-f64::MAX, 591.8], [f64::MAX, f64::MAX], [-f64::MAX, -f64::MAX], [1e300, -1e300], [0.5, -f64::MAX]]
+            {
+                if let Ok(v) = cam.pixel_to_ray(p) {
+                    assert!(v.iter().all(|c| c.is_finite()) && (v.norm() - 1.0).abs() < 1e-12, "{p:?} -> {v:?}");
+                }
+            }
+            let v = pinhole.pixel_to_ray([-f64::MAX, 591.8]).unwrap();
+            assert!((v.x + 1.0).abs() < 1e-12 && v.z > 0.0, "{v:?}");
+            for v in [Vector3::new(-0.000390625, 0.1, 1.22e-321), Vector3::new(1.0, 1.0, 1e-310)] {
+                match cam.ray_to_pixel(&v) {
+                    Ok(p) => assert!(p.iter().all(|c| c.is_finite()), "{v:?} -> {p:?}"),
+                    Err(e) => assert!(matches!(e, Error::NotImaged(_)), "{e:?}"),
+                }
+            }
+        }
+        assert!(matches!(pinhole.ray_to_pixel(&Vector3::new(1.0, 1.0, 1e-310)), Err(Error::NotImaged(_))));
+    }
 
     fn pinhole(w: u32, h: u32, f: f64) -> Camera {
         Camera::new(CameraParams::pinhole(w, h, f)).unwrap()
