@@ -218,6 +218,46 @@ fn bad_inputs() {
     );
 }
 
+/// Found by the `solve` fuzz target (a timeout): in FOV mode a frame far longer than its focal length (1024 x
+/// 199415 px at 8 deg across the width, which `startrack solve --width-px 1024 --height-px 199415` accepts) made
+/// the small-angle focal tolerance about 4, so every pattern's tolerance box spanned all 50^5 ratio-bin keys,
+/// collected before any record was scanned: the first pattern never finished (its range list grew by
+/// gigabytes) and neither the budget nor `should_stop` was reached. Now such a frame computes the ratios at
+/// both ends of the focal range, and any box over too many keys scans the records once: every solve below ends
+/// within its budget, without a wrong answer.
+#[test]
+fn elongated_frames_and_wide_tolerance_boxes_end_within_the_budget() {
+    let mut r = rng(19);
+    let fr = frame(&mut r, (12.0, 14.0), 0, 30, 0.0);
+    let cases = [
+        (8.06, 0.0, 0.005, 199_415), // the fuzzer's input
+        (13.0, 0.0, 0.1, 199_415),
+        (30.0, 29.5, 0.1, 768), // a focal range of a factor of 60 and the widest pattern tolerance
+        (30.0, 29.5, 0.1, 1_000_000),
+    ];
+    for (fov_deg, err_deg, tol, height_px) in cases {
+        let optics = Optics::Fov {
+            width_px: 1024,
+            height_px,
+            fov_estimate_rad: fov_deg * DEG,
+            fov_max_error_rad: err_deg * DEG,
+        };
+        let params = SolveParams { pattern_tolerance: tol, max_candidates: 3000, ..SolveParams::default() };
+        let mut patterns = 0usize;
+        let out = Solver::new()
+            .solve(catalog(), index(), &fr.xy, None, optics, &params, &mut |_| {
+                patterns += 1;
+                patterns > 20_000
+            })
+            .unwrap();
+        match out {
+            SolveOutcome::Solved(s) => assert!(boresight_error(&s, &fr) < 0.1 * DEG, "fov {fov_deg}: wrong"),
+            SolveOutcome::NoMatch { .. } | SolveOutcome::Timeout { .. } => {}
+            other => panic!("fov {fov_deg} height {height_px}: {other:?}"),
+        }
+    }
+}
+
 #[test]
 fn sigma_weights_are_used() {
     let mut r = rng(18);

@@ -432,6 +432,13 @@ struct Frame {
     known: bool,
 }
 
+/// Largest ratio tolerance added for the focal range by the small-angle bound (FOV mode); beyond it the pattern's
+/// ratios are computed at both ends of the focal range instead (see `Solver::solve`).
+pub const MAX_FOCAL_TOLERANCE: f64 = 0.05;
+
+/// Most bucket look-ups for one pattern: a tolerance box over more keys scans the index's records once instead.
+pub const MAX_BUCKET_LOOKUPS: u64 = 1 << 16;
+
 /// At most this many match / fit rounds in the refinement.
 pub const MAX_REFINE_ITERATIONS: usize = 30;
 
@@ -551,6 +558,41 @@ fn edge_sum(v: &[Vector3<f64>; 4]) -> f64 {
 }
 
 impl Solver {
+    /// Writes into `self.ranges` the record ranges of every bucket the bin box `b_lo..=b_hi` reaches, in odometer
+    /// order, and returns how many (the bucket offsets are read first, all together, so that their cache misses
+    /// overlap; the caller then scans the records). A box over more keys than [`MAX_BUCKET_LOOKUPS`] or the
+    /// index's bucket count (up to 50^5 keys for the widest tolerance and focal range) gives one range over every
+    /// record instead: the caller's ratio filter then finds the same candidates in bounded time and memory.
+    fn bucket_ranges(&mut self, index: &PatternIndex, b_lo: &[u32; 5], b_hi: &[u32; 5]) -> usize {
+        let n_keys: u64 = (0..5).map(|q| u64::from(b_hi[q].saturating_sub(b_lo[q])) + 1).product();
+        if n_keys > (index.n_buckets() as u64).min(MAX_BUCKET_LOOKUPS) {
+            self.ranges.clear();
+            self.ranges.push((0, index.len() as u32));
+            return 1;
+        }
+        let mut n_ranges = 0usize;
+        let mut key = *b_lo;
+        loop {
+            if n_ranges == self.ranges.len() {
+                self.ranges.push((0, 0));
+            }
+            self.ranges[n_ranges] = index.bucket_range(&key);
+            n_ranges += 1;
+            let mut d = 0;
+            loop {
+                if d == 5 {
+                    return n_ranges;
+                }
+                if key[d] < b_hi[d] {
+                    key[d] += 1;
+                    break;
+                }
+                key[d] = b_lo[d];
+                d += 1;
+            }
+        }
+    }
+
     /// A solver with empty scratch buffers.
     pub fn new() -> Self {
         Self::default()
@@ -669,8 +711,12 @@ impl Solver {
             .max(frame.width - frame.center[0])
             .hypot(frame.center[1].max(frame.height - frame.center[1]));
         let rel_range = frame.f_hi / frame.f_lo - 1.0;
-        let wide = !frame.known && rel_range > 0.1;
-        let tol_focal = if frame.known || wide { 0.0 } else { rel_range * (half_diag / frame.f_lo).powi(2) };
+        // The small-angle bound holds while it stays small; a frame much longer than its focal length (a strip
+        // sensor, or a height that does not belong to the FOV) would make it wider than the whole ratio range,
+        // so there the ratios are computed at both ends too.
+        let bound = rel_range * (half_diag / frame.f_lo).powi(2);
+        let wide = !frame.known && (rel_range > 0.1 || !(bound <= MAX_FOCAL_TOLERANCE));
+        let tol_focal = if frame.known || wide { 0.0 } else { bound };
         if wide {
             self.rays_lo.clear();
             self.rays_lo.extend(xy.iter().map(|&p| pinhole_ray(p, frame.center, frame.f_lo)));
@@ -734,29 +780,7 @@ impl Solver {
                             q_lo[q] = (lo[q].clamp(0.0, 1.0) * 65535.0).floor() as u16;
                             q_hi[q] = (hi[q].clamp(0.0, 1.0) * 65535.0).ceil() as u16;
                         }
-                        // Every bin the intervals reach, odometer order. The bucket offsets are read first, all
-                        // together, so that their cache misses overlap; then the records are scanned.
-                        let mut n_ranges = 0usize;
-                        let mut key = b_lo;
-                        'bins: loop {
-                            if n_ranges == self.ranges.len() {
-                                self.ranges.push((0, 0));
-                            }
-                            self.ranges[n_ranges] = index.bucket_range(&key);
-                            n_ranges += 1;
-                            let mut d = 0;
-                            loop {
-                                if d == 5 {
-                                    break 'bins;
-                                }
-                                if key[d] < b_hi[d] {
-                                    key[d] += 1;
-                                    break;
-                                }
-                                key[d] = b_lo[d];
-                                d += 1;
-                            }
-                        }
+                        let n_ranges = self.bucket_ranges(index, &b_lo, &b_hi);
                         let records = index.records();
                         // Touch the first record of every range, back to back, so that their cache misses overlap
                         // (the filter below would otherwise meet them one at a time between its branches).
