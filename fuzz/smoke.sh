@@ -3,6 +3,7 @@
 #   fuzz/smoke.sh                      each target ~20 s; new inputs go to a temporary directory
 #   FUZZ_SECONDS=600 FUZZ_KEEP=1 fuzz/smoke.sh [TARGET...]
 #                                      the long runs of docs/fuzzing.md, new inputs kept in fuzz/corpus/TARGET
+#   FUZZ_LOG_DIR=DIR                   keep each target's libFuzzer log as DIR/TARGET.log
 # Skips (exit 0) where there is no nightly toolchain or no cargo-fuzz. Exits non-zero if a target crashes,
 # panics, hangs (> 10 s on one input) or goes beyond 2 GB; the input is then in fuzz/artifacts/TARGET/.
 set -euo pipefail
@@ -35,10 +36,11 @@ for t in "${targets[@]}"; do
         mkdir -p "$scratch/$t"
         dirs=("$scratch/$t" "corpus/$t")
     fi
-    log="$scratch/$t.log"
+    log="${FUZZ_LOG_DIR:-$scratch}/$t.log"
     start=$(date +%s)
+    # One fuzzing process per target, in-process (no -jobs/-workers: those fork children that log to files).
     if cargo +nightly fuzz run "$t" "${dirs[@]}" -- -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
-        -jobs=1 -workers=1 -print_final_stats=1 -artifact_prefix="artifacts/$t/" >"$log" 2>&1; then
+        -print_final_stats=1 >"$log" 2>&1; then
         result=ok
     else
         result=FAILED

@@ -78,6 +78,12 @@ fn run(u: &mut Unstructured<'_>) -> Result<()> {
             fov_max_error_rad: f64_near(u, 0.1 * fov_rad)?,
         },
     };
+    if std::env::var_os("FUZZ_DEBUG").is_some() {
+        eprintln!(
+            "{} centroids {xy:?}\nsigma {sigma:?}\noptics {optics:?}\nparams {params:?}\nbudget {budget}",
+            xy.len()
+        );
+    }
     let mut solver = Solver::new();
     for _ in 0..u.int_in_range(1..=2)? {
         let out = solver.solve(cat, idx, &xy, sigma.as_deref(), optics, &params, &mut |n| n >= budget);
