@@ -89,12 +89,13 @@ pub fn bin_of(r: f64, bins: u32) -> u32 {
     if b <= 0.0 { 0 } else { (b as u32).min(bins - 1) }
 }
 
-/// The hash of a key (five bins), reduced to `mask + 1` buckets (a power of two).
+/// The hash of a key (five bins), reduced to `mask + 1` buckets (a power of two). A key with bins outside
+/// `0..bins` hashes to some bucket too (wrapping arithmetic, never an overflow panic).
 #[inline]
 pub fn bucket_of(bins_key: &[u32; 5], bins: u32, mask: u64) -> usize {
     let mut key: u64 = 0;
     for &b in bins_key.iter().rev() {
-        key = key * u64::from(bins) + u64::from(b);
+        key = key.wrapping_mul(u64::from(bins)).wrapping_add(u64::from(b));
     }
     // Fibonacci hashing, then fold the high bits down.
     let h = key.wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -119,6 +120,23 @@ mod tests {
     use super::*;
     use crate::attitude::pointing::unit_vector_from_ra_dec;
     use crate::units::DEG;
+
+    /// Found by the `index_file` fuzz target (`PatternIndex::bucket` with a key of `u32::MAX` bins): the key
+    /// arithmetic overflowed (a panic with overflow checks). Any key now gives a bucket; keys in range are
+    /// unchanged.
+    #[test]
+    fn any_key_hashes_to_a_bucket() {
+        let mask = (1u64 << 10) - 1;
+        for key in [[u32::MAX; 5], [0, u32::MAX, 7, u32::MAX, 1], [1000; 5]] {
+            for bins in [4, 50, 1000, u32::MAX] {
+                assert!(bucket_of(&key, bins, mask) as u64 <= mask);
+            }
+        }
+        let (key, bins) = ([3u32, 1, 4, 1, 5], 50u32);
+        let expect = key.iter().rev().fold(0u64, |k, &b| k * u64::from(bins) + u64::from(b));
+        let h = expect.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        assert_eq!(bucket_of(&key, bins, mask), ((h ^ (h >> 29)) & mask) as usize);
+    }
 
     fn stars() -> [Vector3<f64>; 4] {
         [
