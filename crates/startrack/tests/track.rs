@@ -18,8 +18,8 @@ use startrack::detect::image::{AnyFrame, Frame};
 use startrack::field::stars_in_field;
 use startrack::identify::{IndexParams, PatternIndex, SolveParams};
 use startrack::track::{
-    Acquirer, LostInSpaceAcquirer, PriorAcquirer, PriorAcquirerConfig, TrackFailure, TrackOutput, TrackState, Tracker,
-    TrackerConfig,
+    AcquireContext, AcquireOutcome, Acquirer, LostInSpaceAcquirer, PriorAcquirer, PriorAcquirerConfig, TrackFailure,
+    TrackOutput, TrackState, Tracker, TrackerConfig,
 };
 use startrack::units::{ARCSEC, DEG, angle_between};
 
@@ -387,4 +387,61 @@ fn lost_in_space_acquires_without_a_prior_and_reacquires_after_a_jump_and_a_lens
     assert!(outs[20..24].iter().all(|o| !o.is_valid()));
     assert_eq!(outs[24].state, TrackState::Acquired, "reacquired on the first clear frame after the cap");
     assert!(outs[25..].iter().all(|o| o.state == TrackState::Tracking));
+}
+
+/// A `side` x `side` frame of the catalog at `q` (V <= 8, 20000 DN at V = 6, PSF sigma 1 px) on a background of
+/// 100 DN with a fixed +-2 DN pattern: the small, dense sensor of the `track` fuzz target.
+fn render_small(cat: &Catalog, cam: &Camera, q: &UnitQuaternion<f64>, side: usize) -> Vec<u16> {
+    let mut img: Vec<f64> = (0..side * side).map(|k| 100.0 + ((k * 7919) % 5) as f64 - 2.0).collect();
+    for s in stars_in_field(cat, cam, q, Some(8.0)).unwrap() {
+        let flux = 20000.0 * 10f64.powf(-0.4 * (f64::from(s.mag_v) - 6.0));
+        let (cx, cy) = (s.pixel[0], s.pixel[1]);
+        for j in (cy - 5.0).max(0.0) as usize..((cy + 5.0) as usize).min(side) {
+            let fy = erf_cdf(j as f64 + 1.0 - cy) - erf_cdf(j as f64 - cy);
+            for i in (cx - 5.0).max(0.0) as usize..((cx + 5.0) as usize).min(side) {
+                img[j * side + i] += flux * fy * (erf_cdf(i as f64 + 1.0 - cx) - erf_cdf(i as f64 - cx));
+            }
+        }
+    }
+    img.iter().map(|&v| v.round().clamp(0.0, 65535.0) as u16).collect()
+}
+
+/// A guard for the chance test the `track` fuzz target led to (`acquire.rs`, its unit test has the fuzzer's
+/// numbers): on a small dense sensor (256 px, 12 deg, ~140 detections) with every detection in the vote and
+/// priors from elsewhere on the sky nothing wrong is acquired, and a good prior still acquires.
+#[test]
+fn dense_detections_and_a_wrong_prior_acquire_nothing_wrong() {
+    let cat = catalog();
+    let side = 256;
+    let f = focal_length_px_from_fov(12.0 * DEG, side as f64).unwrap();
+    let cam = Camera::new(CameraParams::pinhole(side as u32, side as u32, f)).unwrap();
+    let mut wrongly_acquired = Vec::new();
+    for k in 0..60u32 {
+        let t = f64::from(k);
+        let at = |ra: f64, dec: f64, roll: f64| {
+            cam_from_icrs_from_pointing(&Pointing { ra_rad: ra * DEG, dec_rad: dec * DEG, roll_rad: roll * DEG })
+                .unwrap()
+        };
+        let truth = at((37.0 * t) % 360.0, -70.0 + (23.0 * t) % 140.0, (53.0 * t) % 360.0 - 180.0);
+        let prior = at((101.0 * t + 90.0) % 360.0, 70.0 - (31.0 * t) % 140.0, (13.0 * t) % 360.0 - 180.0);
+        let img = render_small(&cat, &cam, &truth, side);
+        let frame = AnyFrame::U16(Frame::contiguous(&img, side, side).unwrap());
+        let mut cfg = PriorAcquirerConfig { prior: Some(prior), max_detections: 139, ..Default::default() };
+        cfg.detect.gain_e_per_dn = Some(1.0);
+        let ctx = AcquireContext { catalog: &cat, camera: &cam, time_s: 0.0, hint: None };
+        if let AcquireOutcome::Acquired(a) = PriorAcquirer::new(cfg).unwrap().acquire(&frame, &ctx) {
+            let err = a.estimate.cam_from_icrs.angle_to(&truth);
+            if err > 1.0 * DEG {
+                wrongly_acquired.push((k, err / DEG, a.estimate.n_stars));
+            }
+        }
+        if k == 0 {
+            let good = PriorAcquirerConfig { prior: Some(coarse(&truth)), ..cfg };
+            match PriorAcquirer::new(good).unwrap().acquire(&frame, &ctx) {
+                AcquireOutcome::Acquired(a) => assert!(a.estimate.cam_from_icrs.angle_to(&truth) < 0.05 * DEG),
+                other => panic!("good prior: {other:?}"),
+            }
+        }
+    }
+    assert!(wrongly_acquired.is_empty(), "wrong attitudes acquired (trial, error deg, matches): {wrongly_acquired:?}");
 }

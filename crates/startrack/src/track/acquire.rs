@@ -16,7 +16,11 @@
 //! 4. Matches = each detection's nearest shifted prediction within `match_tol_px` (each prediction used once);
 //!    QUEST; then twice: re-project the catalog at the new attitude, re-match within `refine_tol_px`, QUEST.
 //! 5. **Verification** (a wrong attitude is never returned): at least `min_matches` stars, every residual
-//!    below `refine_tol_px`, RMS residual below `max_rms_px`.
+//!    below `refine_tol_px`, RMS residual below `max_rms_px`, and more matches than chance explains: with
+//!    `lambda = n_det n_pred pi refine_tol_px^2 / sensor area` chance coincidences expected and
+//!    `K = (search_radius_px / match_tol_px)^2` shifts the vote could have picked, `K P(Poisson(lambda) >= n)`
+//!    must stay below [`MAX_CHANCE_PROBABILITY`] (a dense frame, e.g. all of a small sensor's detections, needs
+//!    more matches than a sparse one).
 //!
 //! Caveats: a prior wrong by more than `search_radius_px` (cross-boresight) or by a roll of more than about
 //! `match_tol_px / (half the frame diagonal)` radians fails (as an outcome, not a wrong answer). The cost is
@@ -32,6 +36,9 @@ use crate::detect::{DetectConfig, Detections, Detector, FrameStatus};
 use crate::error::{Error, Result};
 use crate::field::{FieldScratch, FieldStar, stars_in_field_into};
 use crate::units::angle_between;
+
+/// Largest chance that the verified matches of [`PriorAcquirer`] are coincidences (module docs, step 5).
+pub const MAX_CHANCE_PROBABILITY: f64 = 1e-9;
 
 /// A coarse attitude offered to the acquirer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -387,7 +394,22 @@ impl PriorAcquirer {
         if !(worst * f <= self.cfg.refine_tol_px && rms * f <= self.cfg.max_rms_px) {
             return AcquireOutcome::Failed(AcquireFailure::NoMatch);
         }
+        if self.chance_probability(n_det, est.n_stars, ctx.camera) >= MAX_CHANCE_PROBABILITY {
+            return AcquireOutcome::Failed(AcquireFailure::NoMatch);
+        }
         AcquireOutcome::Acquired(Acquisition { estimate: est, rms_residual_rad: rms })
+    }
+
+    /// How likely `n_matched` of `n_det` detections fall within `refine_tol_px` of the field's predictions by
+    /// chance at the best of the shifts the vote could pick (module docs, step 5): `K P(X >= n_matched)` with
+    /// `X ~ Poisson(n_det * n_pred * pi r^2 / sensor area)` and `K = (search_radius_px / match_tol_px)^2`
+    /// (at least 1) independent shifts.
+    fn chance_probability(&self, n_det: usize, n_matched: usize, camera: &Camera) -> f64 {
+        let area_px2 = f64::from(camera.width_px()) * f64::from(camera.height_px());
+        let r = self.cfg.refine_tol_px;
+        let lambda = (n_det as f64 * self.field.len() as f64 * std::f64::consts::PI * r * r / area_px2).min(1e300);
+        let shifts = (self.cfg.search_radius_px / self.cfg.match_tol_px).powi(2).max(1.0);
+        shifts * crate::identify::ln_poisson_tail(lambda, n_matched).exp()
     }
 }
 
@@ -409,5 +431,29 @@ pub fn acquisition_from_attitude(cam_from_icrs: UnitQuaternion<f64>, sigma_rad: 
             n_stars,
         },
         rms_residual_rad: f64::NAN,
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::camera::CameraParams;
+
+    /// The `track` fuzz target found a wrong attitude acquired from five chance matches: a 256 x 256 px sensor,
+    /// 139 detections in the vote, 40 predictions. That is no longer verified; the numbers of the tests' 1024 px
+    /// frames (30 detections, a dozen matches) still are.
+    #[test]
+    fn chance_coincidences_on_a_dense_small_sensor_are_not_verified() {
+        let small = Camera::new(CameraParams::pinhole(256, 256, 1218.0)).unwrap();
+        let big = Camera::new(CameraParams::pinhole(1024, 1024, 2904.0)).unwrap();
+        let mut acq = PriorAcquirer::new(PriorAcquirerConfig::default()).unwrap();
+        let star = FieldStar { catalog_index: 0, hip: 1, pixel: [0.0, 0.0], v_cam: Vector3::z(), mag_v: 5.0 };
+        acq.field = vec![star; 40];
+        assert!(acq.chance_probability(139, 5, &small) > MAX_CHANCE_PROBABILITY);
+        assert!(acq.chance_probability(30, 5, &small) > MAX_CHANCE_PROBABILITY);
+        assert!(acq.chance_probability(30, 10, &small) < MAX_CHANCE_PROBABILITY);
+        assert!(acq.chance_probability(30, 12, &big) < 1e-20);
+        assert!(acq.chance_probability(30, 5, &big) < MAX_CHANCE_PROBABILITY);
     }
 }
