@@ -245,6 +245,9 @@ def read_centroids_csv(path: str | os.PathLike[str]) -> CentroidList:
     if not rows:
         raise UsageError(f"{p}: empty centroid file")
     header = [h.strip() for h in rows[0]]
+    repeated = sorted({h for h in header if header.count(h) > 1})
+    if repeated:
+        raise UsageError(f"{p}: column {repeated[0]!r} appears more than once in the header ({', '.join(header)})")
     for need in ("x_px", "y_px"):
         if need not in header:
             raise UsageError(f"{p}: missing column {need!r} (header: {', '.join(header)})")

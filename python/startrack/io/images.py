@@ -17,6 +17,7 @@ colour TIFFs faithfully (it reduces them to 8 bits or refuses them).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,36 +127,106 @@ def _check_size(path: Path, width_px: int, height_px: int) -> None:
                              "(100 Mpx) are read")
 
 
-def _load_fits(path: Path) -> LoadedImage:
-    from astropy.io import fits
+#: The pixel types FITS defines (BITPIX): 8, 16, 32, 64-bit integers and 32, 64-bit floats.
+_FITS_BITPIX = (8, 16, 32, 64, -32, -64)
+
+
+#: The FITS standard's largest NAXIS.
+_FITS_MAX_NAXIS = 999
+#: How much of a FITS file (decompressed) :func:`_check_raw_naxis` scans for NAXIS cards.
+_RAW_SCAN_BYTES = 1 << 20
+
+
+def _check_raw_naxis(path: Path) -> None:
+    """Refuses a NAXIS card beyond the standard's 999 axes in the file's first megabyte, before astropy parses it:
+    astropy works through every axis a header claims, so ``NAXIS = 2147483647`` in a 3 KB file takes hours."""
+    import gzip
 
     try:
+        with path.open("rb") as fh:
+            gz = fh.read(2) == b"\x1f\x8b"
+        with (gzip.open(path, "rb") if gz else path.open("rb")) as fh:
+            head = fh.read(_RAW_SCAN_BYTES)
+    except Exception:  # an unreadable or broken stream: astropy's own error names it
+        return
+    for off in range(0, len(head) - 79, 80):
+        card = head[off : off + 80]
+        if card[:10] != b"NAXIS   = ":
+            continue
+        try:
+            n = int(card[10:].split(b"/")[0].strip())
+        except ValueError:
+            continue
+        if not 0 <= n <= _FITS_MAX_NAXIS:
+            raise ImageFileError(f"{path}: FITS header NAXIS = {n}; must be 0..={_FITS_MAX_NAXIS}")
+
+
+def _check_fits_header(path: Path, number: int, header: object) -> None:
+    """Refuses an HDU whose header claims a pixel type FITS does not define, a negative axis or more pixels than
+    the core accepts, before its data are decoded."""
+    get = header.get  # type: ignore[attr-defined]
+    ndim = int(get("NAXIS", 0) or 0)
+    if not 0 <= ndim <= _FITS_MAX_NAXIS:
+        raise ImageFileError(f"{path}: FITS HDU {number}: header NAXIS = {ndim}; must be 0..={_FITS_MAX_NAXIS}")
+    naxis = [int(get(f"NAXIS{k}", 0) or 0) for k in range(1, ndim + 1)]
+    if ndim == 0:
+        return
+    # Every BITPIX card: astropy reads the pixel type from a repeated card, not the first one.
+    for bitpix in [c.value for c in header.cards if c.keyword == "BITPIX"] or [None]:  # type: ignore[attr-defined]
+        if isinstance(bitpix, bool) or bitpix not in _FITS_BITPIX:
+            raise ImageFileError(f"{path}: FITS HDU {number}: header BITPIX = {bitpix!r}; must be one of "
+                                 f"{', '.join(map(str, _FITS_BITPIX))}")
+    for k, n in enumerate(naxis, start=1):
+        if n < 0:
+            raise ImageFileError(f"{path}: FITS HDU {number}: header NAXIS{k} = {n}; must be >= 0")
+    if len(naxis) >= 2:
+        _check_size(path, naxis[0], math.prod(naxis[1:]))
+
+
+def _fits_data(path: Path) -> npt.NDArray[np.generic]:
+    """The data of the first FITS HDU holding an image of 2 or more axes, after its header checks.
+
+    astropy raises many exception types on a corrupted file (``KeyError`` or ``AttributeError`` from a broken
+    header, ``zlib.error`` or ``EOFError`` from content it took for gzip by its magic bytes, ``MemoryError``, ...),
+    so everything it raises here is the file's fault: :class:`ImageFileError` naming the file. Only the astropy
+    calls are inside that net; what this module does with the array is outside it.
+    """
+    from astropy.io import fits
+
+    _check_raw_naxis(path)
+    try:
         with fits.open(path, memmap=False) as hdul:
-            for hdu in hdul:
-                ndim = int(hdu.header.get("NAXIS", 0) or 0)
-                naxis = [int(hdu.header.get(f"NAXIS{k}", 0) or 0) for k in range(1, ndim + 1)]
-                if len(naxis) >= 2:
-                    _check_size(path, naxis[0], int(np.prod(naxis[1:])))
+            for number, hdu in enumerate(hdul):
+                _check_fits_header(path, number, hdu.header)
                 data = hdu.data
-                if data is None or not hasattr(data, "ndim") or data.ndim < 2:
-                    continue
-                data = np.array(data)
-                if data.ndim == 2:
-                    px = _normalise(data)
-                    return LoadedImage(px, _saturation(px), 1, "fits")
-                if data.ndim == 3 and data.shape[0] in (1, 3, 4):
-                    grey = to_grey(data, channel_axis=0)
-                    px = _normalise(grey)
-                    return LoadedImage(px, _saturation(px) if data.shape[0] == 1 else None, int(min(data.shape[0], 3)), "fits")
-                raise ImageFileError(f"{path}: FITS image has shape {data.shape}; expected (rows, columns) or (3, rows, columns)")
-    except (OSError, ValueError, TypeError) as err:
-        if isinstance(err, ImageFileError):
-            raise
-        raise ImageFileError(f"{path}: cannot read as FITS: {err}") from err
+                if data is not None and hasattr(data, "ndim") and data.ndim >= 2:
+                    return np.array(data)
+    except ImageFileError:
+        raise
+    except KeyError as err:  # astropy looks up a card the header lacks
+        raise ImageFileError(f"{path}: cannot read as FITS: the header lacks the keyword {err}") from err
+    except Exception as err:
+        raise ImageFileError(f"{path}: cannot read as FITS: {type(err).__name__}: {err}") from err
     raise ImageFileError(f"{path}: no image data in any FITS HDU")
 
 
-def _load_pillow(path: Path, fmt: str) -> LoadedImage:
+def _load_fits(path: Path) -> LoadedImage:
+    data = _fits_data(path)
+    if data.ndim == 2:
+        px = _normalise(data)
+        return LoadedImage(px, _saturation(px), 1, "fits")
+    if data.ndim == 3 and data.shape[0] in (1, 3, 4):
+        grey = to_grey(data, channel_axis=0)
+        px = _normalise(grey)
+        return LoadedImage(px, _saturation(px) if data.shape[0] == 1 else None, int(min(data.shape[0], 3)), "fits")
+    raise ImageFileError(f"{path}: FITS image has shape {data.shape}; expected (rows, columns) or (3, rows, columns)")
+
+
+def _pillow_data(path: Path, fmt: str) -> tuple[npt.NDArray[np.generic], str]:
+    """The pixels of an image file (Pillow) and its mode, palette and exotic modes converted.
+
+    As for FITS, whatever Pillow raises on a corrupted file becomes :class:`ImageFileError` naming the file.
+    """
     from PIL import Image, UnidentifiedImageError
 
     try:
@@ -175,15 +246,19 @@ def _load_pillow(path: Path, fmt: str) -> LoadedImage:
             elif mode == "PA":
                 im = im.convert("RGBA")
                 mode = "RGBA"
-            a = np.array(im)
+            return np.array(im), mode
     except ImageFileError:
         raise
     except UnidentifiedImageError as err:
         raise ImageFileError(f"{path}: not a readable {fmt.upper()} image ({err})") from err
     except Image.DecompressionBombError as err:  # Pillow refuses at open, before our own check can see the size
         raise ImageFileError(f"{path}: the header claims too many pixels; at most 100 Mpx are read ({err})") from err
-    except (OSError, ValueError) as err:
-        raise ImageFileError(f"{path}: cannot read: {err}") from err
+    except Exception as err:
+        raise ImageFileError(f"{path}: cannot read: {type(err).__name__}: {err}") from err
+
+
+def _load_pillow(path: Path, fmt: str) -> LoadedImage:
+    a, mode = _pillow_data(path, fmt)
     channels = {"L": 1, "I": 1, "F": 1, "LA": 1, "RGB": 3, "RGBA": 3, "RGBX": 3}.get(mode)
     if mode.startswith("I;16"):
         channels = 1
