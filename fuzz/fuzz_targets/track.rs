@@ -72,6 +72,9 @@ fn acquirer(u: &mut Unstructured<'_>, q0: &UnitQuaternion<f64>) -> Result<Option
     if u.ratio(1u8, 4)? {
         let params = SolveParams { max_candidates: u.int_in_range(0..=300)?, ..SolveParams::default() };
         let cfg = tracker_config(u)?.detect;
+        if std::env::var_os("FUZZ_DEBUG").is_some() {
+            eprintln!("lost-in-space acquirer {cfg:?} {params:?}");
+        }
         return Ok(LostInSpaceAcquirer::new(cfg, Arc::clone(index_arc()), params)
             .ok()
             .map(|a| AnyAcquirer::LostInSpace(Box::new(a))));
@@ -86,6 +89,9 @@ fn acquirer(u: &mut Unstructured<'_>, q0: &UnitQuaternion<f64>) -> Result<Option
         _ => Some(attitude(u)?),
     };
     let cfg = prior_acquirer_config(u, prior)?;
+    if std::env::var_os("FUZZ_DEBUG").is_some() {
+        eprintln!("prior acquirer {cfg:?}");
+    }
     Ok(PriorAcquirer::new(cfg).ok().map(|a| AnyAcquirer::Prior(Box::new(a))))
 }
 
@@ -96,6 +102,10 @@ fn run(u: &mut Unstructured<'_>) -> Result<()> {
     let Ok(mut tr) = Tracker::new(tracker_config(u)?, Arc::clone(catalog_arc()), cam.clone(), acq) else {
         return Ok(());
     };
+    let debug = std::env::var_os("FUZZ_DEBUG").is_some();
+    if debug {
+        eprintln!("q0 {q0:?}\ntracker {:?}", tr.config());
+    }
     let omega = Vector3::new(f64_in(u, -1.0, 1.0)?, f64_in(u, -1.0, 1.0)?, f64_in(u, -1.0, 1.0)?) * DEG;
     let (mut t, mut truth) = (0.0f64, q0);
     let (mut prev, mut prev_truth): (Vec<u16>, _) = (Vec::new(), q0);
@@ -136,6 +146,9 @@ fn run(u: &mut Unstructured<'_>) -> Result<()> {
                 tr.step(&AnyFrame::U16(f), t_next)
             }
         };
+        if debug {
+            eprintln!("t {t_next}: truth {seen:?} -> {out:?}");
+        }
         match out {
             Ok(o) if o.is_valid() => {
                 let q = o.cam_from_icrs.unwrap_or_else(|| panic!("valid output without an attitude: {o:?}"));
