@@ -123,3 +123,16 @@ def test_bad_files_and_options_are_one_line_and_exit_2(tmp_path, capsys) -> None
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and word in err, (argv, err)
+
+
+def test_sample_writes_the_shipped_frame_and_never_overwrites(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`startrack sample -o F` writes the shipped real frame (it solves: the README's example); a second run
+    refuses to replace it, --overwrite replaces it."""
+    out = tmp_path / "photo.jpg"
+    assert main(["sample", "-o", str(out)]) == 0 and out.stat().st_size > 50_000
+    assert main(["solve", str(out), "--fov-deg", "10", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[-1])["status"] == "solved"
+    out.write_bytes(b"mine")
+    assert main(["sample", "-o", str(out)]) == 2
+    assert "not overwritten" in capsys.readouterr().err and out.read_bytes() == b"mine"
+    assert main(["sample", "-o", str(out), "--overwrite"]) == 0 and out.stat().st_size > 50_000
