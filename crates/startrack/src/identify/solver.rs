@@ -484,6 +484,44 @@ fn single_star_covariance(r: &Refined<'_>) -> Matrix3<f64> {
 /// doubles) makes that star's share part of the reported covariance.
 pub const LEVERAGE_RATIO: f64 = 4.0;
 
+/// One match as the outlier gate sees it.
+#[derive(Debug, Clone, Copy)]
+struct GateRow {
+    c: usize,
+    rows: [nalgebra::Vector5<f64>; 2],
+    e: [f64; 2],
+    sigma: f64,
+}
+
+/// `sqrt(e^T (I - H)^-1 e) / sigma` for the star's 2 x 2 hat-matrix block `H = w A inv A^T` (`A` its two Jacobian
+/// rows, `w = 1 / sigma^2`), the eigenvalues of `H` capped at [`MAX_GATE_LEVERAGE`]; `|e| / sigma` without `inv`.
+/// Closed-form 2 x 2 eigen-decomposition (no iteration).
+fn deleted_residual(g: &GateRow, inv: Option<&nalgebra::Matrix5<f64>>) -> f64 {
+    let [ex, ey] = g.e;
+    let Some(inv) = inv else { return ex.hypot(ey) / g.sigma };
+    let [ra, rb] = &g.rows;
+    let (ia, ib) = (inv * ra, inv * rb);
+    let w = 1.0 / (g.sigma * g.sigma);
+    let (a, b, c) = (ra.dot(&ia) * w, ra.dot(&ib) * w, rb.dot(&ib) * w);
+    let m = 0.5 * (a + c);
+    let r = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    let q = if m + r <= MAX_GATE_LEVERAGE {
+        // Both eigenvalues below the cap: the plain inverse of I - H.
+        let det = (1.0 - a) * (1.0 - c) - b * b;
+        ((1.0 - c) * ex * ex + 2.0 * b * ex * ey + (1.0 - a) * ey * ey) / det
+    } else {
+        // The larger eigenvector (b, l1 - a) (or an axis when H is diagonal), the other orthogonal to it.
+        let l1 = m + r;
+        let (vx, vy) = if b.abs() > 1e-300 { (b, l1 - a) } else if a >= c { (1.0, 0.0) } else { (0.0, 1.0) };
+        let n = vx.hypot(vy);
+        let (vx, vy) = (vx / n, vy / n);
+        let p1 = vx * ex + vy * ey;
+        let p2 = -vy * ex + vx * ey;
+        p1 * p1 / (1.0 - l1.clamp(0.0, MAX_GATE_LEVERAGE)) + p2 * p2 / (1.0 - (m - r).clamp(0.0, MAX_GATE_LEVERAGE))
+    };
+    q.max(0.0).sqrt() / g.sigma
+}
+
 /// What the refinement fits at the gate's round: the focal length `f` (pixels) and principal point `center`
 /// (pixels) of the model, and whether `f` is fitted (FOV mode).
 #[derive(Debug, Clone, Copy)]
@@ -621,6 +659,10 @@ pub struct Solver {
     slotted: Vec<[f64; 2]>,
     /// Per centroid: normalised residual of its match (refinement gating).
     z: Vec<f64>,
+    /// Per match of the current gate: its centroid, Jacobian rows, residual and sigma (`Solver::gate`).
+    gate_rows: Vec<GateRow>,
+    /// Per entry of `gate_rows`: its normalised deleted residual.
+    gate_z: Vec<f64>,
     /// Radial distortion used by [`Solver::project`] in FOV mode (0 outside the refinement).
     k1: f64,
 }
@@ -1611,25 +1653,25 @@ impl Solver {
         let sigma_of = |c: usize| sigma_px.map_or(params.default_sigma_px, |v| v[c]);
         // The hat matrix of the weighted fit in (w, F, k1) (the columns the solve fits; the others pinned).
         let with_k1 = fit.fit_f && self.k1 != 0.0;
-        let rows_of = |s: usize, c: usize| {
+        let mut jtj = nalgebra::Matrix5::<f64>::zeros();
+        self.gate_rows.clear();
+        for (c, &s) in self.match_of.iter().enumerate() {
+            if s == usize::MAX {
+                continue;
+            }
             let (mut rows, _) = model_rows(&self.field[s].v_cam, xy[c], fit.center, fit.f, self.k1, with_k1);
             if !fit.fit_f {
                 for r in &mut rows {
                     r[3] = 0.0;
                 }
             }
-            rows
-        };
-        let mut jtj = nalgebra::Matrix5::<f64>::zeros();
-        let mut n = 0usize;
-        for (c, &s) in self.match_of.iter().enumerate() {
-            if s != usize::MAX {
-                let w = sigma_of(c).powi(-2);
-                for row in rows_of(s, c) {
-                    jtj += row * row.transpose() * w;
-                }
-                n += 1;
+            let sigma = sigma_of(c);
+            let w = 1.0 / (sigma * sigma);
+            for row in &rows {
+                jtj += row * row.transpose() * w;
             }
+            let p = self.field[s].pixel;
+            self.gate_rows.push(GateRow { c, rows, e: [xy[c][0] - p[0], xy[c][1] - p[1]], sigma });
         }
         if !fit.fit_f {
             jtj[(3, 3)] = 1.0;
@@ -1638,33 +1680,16 @@ impl Solver {
             jtj[(4, 4)] = 1.0;
         }
         let n_par = 3 + usize::from(fit.fit_f) + usize::from(with_k1);
-        let inv = (2 * n > n_par + 1).then(|| jtj.try_inverse()).flatten();
-        let field = &self.field;
-        // Normalised deleted residual: `sqrt(e^T (I - H_ii)^-1 e) / sigma` (`H_ii` the star's 2 x 2 block of the hat
-        // matrix, its eigenvalues capped at `MAX_GATE_LEVERAGE`), the residual the star would have in a fit without
+        let inv = (2 * self.gate_rows.len() > n_par + 1).then(|| jtj.try_inverse()).flatten();
+        // Normalised deleted residual (`deleted_residual`): the residual the star would have in a fit without
         // it. A false match that alone pulls a parameter (one star on the far side of a cluster, dragging the
         // focal length) hides its misfit in the fit; left out, it shows.
-        let z_of = |c: usize, s: usize| {
-            let p = field[s].pixel;
-            let e = nalgebra::Vector2::new(xy[c][0] - p[0], xy[c][1] - p[1]);
-            let sig = sigma_of(c);
-            let Some(inv) = inv else { return e.norm() / sig };
-            let [a, b] = rows_of(s, c);
-            let h = nalgebra::Matrix2::new(a.dot(&(inv * a)), a.dot(&(inv * b)), b.dot(&(inv * a)), b.dot(&(inv * b)))
-                / (sig * sig);
-            let eig = h.symmetric_eigen();
-            let mut q = 0.0;
-            for k in 0..2 {
-                let lev = eig.eigenvalues[k].clamp(0.0, MAX_GATE_LEVERAGE);
-                q += eig.eigenvectors.column(k).dot(&e).powi(2) / (1.0 - lev);
-            }
-            q.sqrt() / sig
-        };
+        self.gate_z.clear();
         self.z.clear();
-        for (c, &s) in self.match_of.iter().enumerate() {
-            if s != usize::MAX {
-                self.z.push(z_of(c, s));
-            }
+        for g in &self.gate_rows {
+            let z = deleted_residual(g, inv.as_ref());
+            self.gate_z.push(z);
+            self.z.push(z);
         }
         if self.z.len() < 2 {
             return;
@@ -1673,10 +1698,9 @@ impl Solver {
         self.z.select_nth_unstable_by(mid, f64::total_cmp);
         let floor = if sigma_px.is_some() { 1.0 } else { MIN_GATE_SIGMA_PX / params.default_sigma_px };
         let limit = params.outlier_gate_sigma * (self.z[mid] / 1.1774).max(floor);
-        for c in 0..self.match_of.len() {
-            let s = self.match_of[c];
-            if s != usize::MAX && !(z_of(c, s) <= limit) {
-                self.match_of[c] = usize::MAX;
+        for (g, &z) in self.gate_rows.iter().zip(&self.gate_z) {
+            if !(z <= limit) {
+                self.match_of[g.c] = usize::MAX;
             }
         }
     }
@@ -1727,5 +1751,48 @@ impl Solver {
             let ambiguous = self.second_s[c] < 4.0 * self.nearest_s[c].0;
             self.match_of.push(if mutual && !ambiguous { s } else { usize::MAX });
         }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// The closed-form deleted residual equals `sqrt(sum_k (v_k . e)^2 / (1 - min(l_k, cap))) / sigma` from an
+    /// iterative eigen-decomposition of the hat-matrix block, below and above the leverage cap.
+    #[test]
+    fn deleted_residual_matches_the_eigen_decomposition() {
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+        };
+        for trial in 0..200 {
+            let m = nalgebra::Matrix5::from_fn(|_, _| next());
+            let scale = if trial % 2 == 0 { 0.3 } else { 3.0 }; // small and large leverages
+            let inv = m * m.transpose() * scale + nalgebra::Matrix5::identity() * 1e-3;
+            let rows = [nalgebra::Vector5::from_fn(|_, _| next()), nalgebra::Vector5::from_fn(|_, _| next())];
+            let g = GateRow { c: 0, rows, e: [next(), next()], sigma: 0.7 + next() };
+            let w = 1.0 / (g.sigma * g.sigma);
+            let h = nalgebra::Matrix2::new(
+                rows[0].dot(&(inv * rows[0])),
+                rows[0].dot(&(inv * rows[1])),
+                rows[1].dot(&(inv * rows[0])),
+                rows[1].dot(&(inv * rows[1])),
+            ) * w;
+            let eig = h.symmetric_eigen();
+            let e = nalgebra::Vector2::new(g.e[0], g.e[1]);
+            let q: f64 = (0..2)
+                .map(|k| {
+                    eig.eigenvectors.column(k).dot(&e).powi(2) / (1.0 - eig.eigenvalues[k].clamp(0.0, MAX_GATE_LEVERAGE))
+                })
+                .sum();
+            let want = q.sqrt() / g.sigma;
+            let got = deleted_residual(&g, Some(&inv));
+            assert!((got - want).abs() <= 1e-9 * want.max(1.0), "trial {trial}: {got} vs {want}");
+        }
+        let g = GateRow { c: 0, rows: [nalgebra::Vector5::zeros(); 2], e: [3.0, 4.0], sigma: 2.0 };
+        assert_eq!(deleted_residual(&g, None), 2.5);
     }
 }
