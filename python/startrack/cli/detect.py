@@ -4,7 +4,7 @@ Reads FITS, TIFF, PNG, JPEG or BMP (colour is turned to grey, see :mod:`startrac
 :func:`startrack._core.detect_stars` and prints one line per star, brightest first: position (pixels, ``x`` =
 column, ``y`` = row, top-left pixel centre at (0.5, 0.5)), flux (DN), 1-sigma position uncertainty (px), SNR and
 flags. ``--overlay OUT.png`` writes the image (contrast-stretched) with a circle around every star found and a
-cross on every rejected candidate; an existing file is only replaced with ``--force``.
+cross on every rejected candidate; an existing file is only replaced with ``--overwrite`` (or ``--force``).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("image", type=Path, help="FITS, TIFF, PNG, JPEG or BMP file")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--overlay", type=Path, metavar="OUT.png", help="write a PNG marking found and rejected candidates")
-    p.add_argument("--force", action="store_true", help="replace an existing --overlay file")
+    p.add_argument("--overwrite", "--force", dest="force", action="store_true", help="replace an existing --overlay file")
     p.add_argument("--max-stars", type=int, default=100, metavar="N", help="most stars reported (default 100)")
     p.add_argument("--k-sigma", type=float, default=5.0, metavar="K", help="threshold in noise sigmas (default 5)")
     p.add_argument("--centroid", choices=("roi", "iwc", "fit"), default="iwc", help="centroid estimator (default iwc)")
@@ -70,7 +70,7 @@ def write_overlay(path: Path, pixels: np.ndarray, det: _core.Detections) -> None
 
 def run(args: argparse.Namespace) -> int:
     if args.overlay is not None and args.overlay.exists() and not args.force:
-        raise UsageError(f"{args.overlay} exists; add --force to replace it")
+        raise UsageError(f"{args.overlay} exists; not overwritten (--overwrite replaces it)")
     if not (args.local_background == 0 or 8 <= args.local_background <= 1 << 20):
         raise UsageError(f"--local-background must be 0 (off) or a cell of 8..=1048576 px, got {args.local_background}")
     if not 1 <= args.max_stars <= 1_000_000:

@@ -17,7 +17,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("sample", help="write the shipped real sky frame (orion2.jpg, 10 deg) to a file to try")
     p.add_argument("-o", "--output", type=Path, default=Path("orion2.jpg"), metavar="FILE",
                    help="where to write it (default ./orion2.jpg)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    p.add_argument("--overwrite", "--force", action="store_true", help="replace an existing file")
     p.set_defaults(run=run)
 
 

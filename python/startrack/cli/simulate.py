@@ -2,11 +2,11 @@
 
 ``startrack simulate (--ra-deg RA --dec-deg DEC [--roll-deg R] | --random) [--seed N] [--camera FILE]
 [--catalog FILE] [--exposure-s S] [--rate-deg-s WX WY WZ] [--mag-limit M] [--no-hot-pixels] [--no-cosmic-rays]
-[--fixed-pattern-seed N] -o OUT.(fits|png|tif|tiff|npy) [--force]``
+[--fixed-pattern-seed N] -o OUT.(fits|png|tif|tiff|npy) [--overwrite]``
 
 The image format follows the suffix; the truth goes to ``OUT.truth.json`` (``docs/simulator.md``). ``--random``
 draws a uniformly distributed attitude from ``--seed``. ``--rate-deg-s`` is the body rate in the camera frame
-(deg/s) during the exposure (motion smear). An existing output is never replaced without ``--force``.
+(deg/s) during the exposure (motion smear). An existing output is never replaced without ``--overwrite`` (or ``--force``).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="cosmic-ray / proton hits (default on)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
                    help="output image: .fits, .fit, .fts, .png, .tif, .tiff or .npy")
-    p.add_argument("--force", action="store_true", help="replace existing output files")
+    p.add_argument("--overwrite", "--force", dest="force", action="store_true", help="replace existing output files")
     p.set_defaults(run=run)
 
 
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.force:
         for p in (args.output, truth_path(args.output)):
             if p.exists():
-                raise UsageError(f"{p} exists (use --force to replace it)")
+                raise UsageError(f"{p} exists (--overwrite or --force replaces it)")
     q = _attitude(args)
     catalog = load_catalog(args.catalog)
     fs = FrameSimulator(args.camera, exposure_s=args.exposure_s, catalog=catalog, mag_limit_v=args.mag_limit,

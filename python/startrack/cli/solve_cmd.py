@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="write the identified stars as CSV (a name for one input; no value: STEM.corr.csv per input)")
     p.add_argument("--out-dir", type=Path, default=None, metavar="DIR",
                    help="folder of the per-input outputs (default: beside each input)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing outputs (default: never)")
+    p.add_argument("--overwrite", "--force", action="store_true", help="replace existing outputs (default: never)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="inputs solved at a time (default 1)")
     p.set_defaults(run=run)
 

@@ -4,7 +4,7 @@
 (FITS, TIFF, PNG, JPEG, BMP, ``.npy``); times are ``k * DT``. ``startrack track --scenario zenith|mount|slew``
 simulates the series (:mod:`startrack.sequences`). Output: ``-o series.csv`` or ``-o series.json`` (the JSON has
 the parameters and the statistics too), ``--plot OUT.png`` (Figs. 19/21 style). Existing outputs are kept
-unless ``--force``. A progress bar is drawn on stderr (plain text).
+unless ``--overwrite`` (or ``--force``). A progress bar is drawn on stderr (plain text).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     add_sensor_options(p)
     p.add_argument("-o", "--output", type=Path, default=None, metavar="SERIES.csv|.json", help="attitude series")
     p.add_argument("--plot", type=Path, default=None, metavar="OUT.png", help="RA/Dec/roll plot")
-    p.add_argument("--force", action="store_true", help="replace existing output files")
+    p.add_argument("--overwrite", "--force", dest="force", action="store_true", help="replace existing output files")
     p.set_defaults(run=run)
 
 
@@ -71,7 +71,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
         raise InvalidParameterError(f"invalid --plot {args.plot}: must end in .png")
     for path in (args.output, args.plot):
         if path is not None and path.exists() and not args.force:
-            raise InvalidParameterError(f"{path} exists (use --force to replace it)")
+            raise InvalidParameterError(f"{path} exists (--overwrite or --force replaces it)")
 
 
 def _prior(text: str) -> tuple[float, float, float]:
