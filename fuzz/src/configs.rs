@@ -60,6 +60,7 @@ pub fn solve_params(u: &mut Unstructured<'_>, max_candidates: usize) -> Result<S
         max_candidates: u.int_in_range(0..=max_candidates)?,
         max_sigma_cross_rad: f64_near(u, d.max_sigma_cross_rad)?,
         max_sigma_roll_rad: f64_near(u, d.max_sigma_roll_rad)?,
+        max_residual_ratio: f64_near(u, d.max_residual_ratio)?,
     })
 }
 
