@@ -35,7 +35,8 @@
 //!    `outlier_k_sigma` is removed and QUEST rerun (while enough stars remain).
 //! 6. **Loss rules**: fewer than `min_matches` matches (a lens cap, the sun, a rate change beyond the windows),
 //!    or a reduced chi-square `sum (res_i / sigma_i)^2 / (2 n - 3)` above `max_chi2_reduced` (a residual jump),
-//!    or a degenerate geometry -> the frame fails. A failed frame is *coasting* (predicted attitude, not valid)
+//!    or matches no better than chance ([`MAX_TRACK_CHANCE_PROBABILITY`]: neighbours in the windows of a dense
+//!    field fitting a wrong rotation), or a degenerate geometry -> the frame fails. A failed frame is *coasting* (predicted attitude, not valid)
 //!    for up to `max_coast_frames` frames, then *lost*: the acquirer runs on the same frame with the propagated
 //!    attitude as its hint. Right after an acquisition a failed frame reacquires at once, and the rate is then
 //!    set from the two acquisitions' difference (so a sudden large rate is picked up in two frames).
@@ -249,11 +250,52 @@ pub enum TrackFailure {
     Acquisition(AcquireFailure),
     /// The frame's pixels are those of the previous frame (a stale buffer): it measures nothing new.
     StaleFrame,
+    /// The matches are no better than chance: this many windows' gates would hold some star of the field had the
+    /// prediction been wrong (gates as wide as the windows of a dense field right after acquisition).
+    ChanceMatches {
+        /// `P(X >= matched)`, `X ~ Poisson(lambda)` the chance matches (see [`MAX_TRACK_CHANCE_PROBABILITY`]).
+        probability: f64,
+    },
     /// The time stamp is not after the previous frame's.
     TimeNotIncreasing {
         /// The previous frame's time, s.
         previous_s: f64,
     },
+}
+
+/// A tracked frame is valid only when its matches are unlikely by chance: `P(X >= n - 2) <` this, `X ~
+/// Binomial(N - 2, p)`: two matches fix a rotation, and each of the other `N - 2` measured windows then holds a star
+/// of the field within the fit's largest residual `r` (at least `gate_min_px`) of its prediction with probability
+/// `p = min(1, rho pi r^2)` (`rho` the density of the field's catalog stars down to `mag_limit_v +
+/// neighbour_delta_mag` over the sensor); `n` the matches. A fit to well-predicted stars has `r` of a pixel or two
+/// and passes with any gate (20 of 20 windows right after an acquisition: far below 1e-40); in a dense field whose
+/// windows each hold several stars, a handful of neighbours that fit a wrong rotation to a few pixels does not (a
+/// 256 px field tracked 1.05 deg off with 4 of 12 windows matched, found by the `track` fuzz target).
+pub const MAX_TRACK_CHANCE_PROBABILITY: f64 = 1e-6;
+
+/// `P(X >= k)` for `X ~ Binomial(n, p)` (`p` clamped to [0, 1]; 1 for `k = 0`, 0 for `k > n`), summed from the
+/// `k`-th term in log space (no overflow for any `n`).
+fn binomial_tail(n: usize, p: f64, k: usize) -> f64 {
+    let p = if p.is_nan() { 1.0 } else { p.clamp(0.0, 1.0) };
+    if k == 0 {
+        return 1.0;
+    }
+    if k > n || p == 0.0 {
+        return 0.0;
+    }
+    if p == 1.0 {
+        return 1.0;
+    }
+    // ln C(n, k) + k ln p + (n - k) ln (1 - p), then the ratio recurrence of the terms.
+    let ln_c: f64 = (0..k).map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln()).sum();
+    let mut term = (ln_c + k as f64 * p.ln() + (n - k) as f64 * (1.0 - p).ln()).exp();
+    let mut sum = 0.0;
+    let odds = p / (1.0 - p);
+    for j in k..=n {
+        sum += term;
+        term *= (n - j) as f64 / (j + 1) as f64 * odds;
+    }
+    sum.min(1.0)
 }
 
 impl TrackFailure {
@@ -265,6 +307,7 @@ impl TrackFailure {
             TrackFailure::Degenerate => "degenerate",
             TrackFailure::Acquisition(a) => a.name(),
             TrackFailure::StaleFrame => "stale_frame",
+            TrackFailure::ChanceMatches { .. } => "chance_matches",
             TrackFailure::TimeNotIncreasing { .. } => "time_not_increasing",
         }
     }
@@ -739,6 +782,9 @@ impl<A: Acquirer> Tracker<A> {
         // 4: gates.
         let law = self.flux_law();
         let first_frame = self.flux.is_empty();
+        let area_px2 = f64::from(self.camera.width_px()) * f64::from(self.camera.height_px());
+        let rho = self.field.len() as f64 / area_px2;
+        let mut chance_windows = 0usize;
         self.psf.clear();
         self.meas_sigma.clear();
         self.psf_sigma.clear();
@@ -752,6 +798,7 @@ impl<A: Acquirer> Tracker<A> {
             s.flux_dn = m.flux_dn;
             let sm = if m.sigma_px.is_finite() { m.sigma_px } else { 1.0 };
             let gate = (cfg.gate_k_sigma * s.sigma_pred_px.hypot(sm)).max(cfg.gate_min_px);
+            chance_windows += 1;
             let (ex, ey) = (m.x_px - s.predicted_px[0], m.y_px - s.predicted_px[1]);
             if !(ex * ex + ey * ey <= gate * gate) {
                 continue;
@@ -831,9 +878,10 @@ impl<A: Acquirer> Tracker<A> {
             let Ok(est) = quest_estimate(&self.v_cam, &self.v_icrs, &self.sigma_rad) else {
                 return Err(TrackFailure::Degenerate);
             };
-            let (mut worst, mut worst_i, mut chi, mut sum2) = (0.0f64, 0usize, 0.0, 0.0);
+            let (mut worst, mut worst_i, mut chi, mut sum2, mut max_e) = (0.0f64, 0usize, 0.0, 0.0, 0.0f64);
             for i in 0..n {
                 let e = angle_between(&self.v_cam[i], &(est.cam_from_icrs * self.v_icrs[i]));
+                max_e = max_e.max(e);
                 let z = e / self.sigma_rad[i];
                 chi += z * z;
                 sum2 += e * e;
@@ -854,6 +902,14 @@ impl<A: Acquirer> Tracker<A> {
             let chi2 = chi / (2 * n - 3) as f64;
             if !(chi2 <= cfg.max_chi2_reduced) {
                 return Err(TrackFailure::ResidualJump { chi2_reduced: chi2 });
+            }
+            // Chance: two matches fix a rotation; each other measured window must then hold a star of the field
+            // within the fit's largest residual of its prediction.
+            let r_px = (max_e * f_px).max(cfg.gate_min_px);
+            let p_win = (rho * std::f64::consts::PI * r_px * r_px).min(1.0);
+            let chance = binomial_tail(chance_windows.saturating_sub(2), p_win, n.saturating_sub(2));
+            if !(chance < MAX_TRACK_CHANCE_PROBABILITY) {
+                return Err(TrackFailure::ChanceMatches { probability: chance });
             }
             let rms_rad = (sum2 / n as f64).sqrt();
             return Ok((q_pred, Solved { estimate: est, rms_rad, chi2 }));
@@ -912,5 +968,22 @@ fn frame_size(frame: &AnyFrame<'_>) -> (usize, usize) {
         AnyFrame::U16(f) => (f.width(), f.height()),
         AnyFrame::F32(f) => (f.width(), f.height()),
         AnyFrame::F64(f) => (f.width(), f.height()),
+    }
+}
+
+#[cfg(test)]
+mod chance_tests {
+    use super::binomial_tail;
+
+    #[test]
+    fn binomial_tail_matches_direct_sums() {
+        // P(X >= 2), n = 4, p = 0.5: (6 + 4 + 1) / 16.
+        assert!((binomial_tail(4, 0.5, 2) - 11.0 / 16.0).abs() < 1e-15);
+        assert!((binomial_tail(20, 0.27, 20) - 0.27f64.powi(20)).abs() < 1e-25);
+        assert_eq!(binomial_tail(12, 1.0, 4), 1.0);
+        assert_eq!(binomial_tail(12, 0.3, 0), 1.0);
+        assert_eq!(binomial_tail(3, 0.3, 4), 0.0);
+        assert_eq!(binomial_tail(3, 0.0, 1), 0.0);
+        assert!((binomial_tail(1000, 1e-3, 4) - 0.01893).abs() < 1e-4); // ~ Poisson(1) tail
     }
 }
