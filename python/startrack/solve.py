@@ -437,48 +437,41 @@ def solve_image(
         stages = [[default_solver(ranges[0])]] + ([[default_solver(r) for r in ranges[1:]]] if ranges[1:] else [])
     pixels = np.ascontiguousarray(data)
     t_start = time.perf_counter()
-    detect_s = solve_s = 0.0
-    for k, stage in enumerate(stages):
-        budget = timeout_s  # one budget for all the stages
-        if k > 0 and timeout_s is not None:
-            budget = timeout_s - (time.perf_counter() - t_start)
-            if budget <= 0.0:
+    times = [0.0, 0.0]  # detection, solver: every attempt
+
+    def search(px: npt.NDArray[Any]) -> Any:
+        """The stages in order on ``px`` until one does not end in no match, within one deadline for all."""
+        out = None
+        for stage in stages:
+            budget = None if timeout_s is None else timeout_s - (time.perf_counter() - t_start)
+            if budget is not None and budget <= 0.0 and out is not None:
                 break
-        out = stage[0].solve_image(
-            pixels,
-            camera=cam,
-            fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None: blind, or a camera is given
-            fov_max_error_deg=float(fov_max_error_deg),
-            timeout_s=budget,
-            max_centroids=int(max_centroids),
-            saturation_dn=saturation,
-            gain_e_per_dn=gain_e_per_dn,
-            also=stage[1:],
-        )
-        detect_s += out.detect_time_s
-        solve_s += out.result.solve_time_s
-        if out.result.status != "no_match":
-            break
+            out = stage[0].solve_image(
+                px,
+                camera=cam,
+                fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None: blind, or a camera is given
+                fov_max_error_deg=float(fov_max_error_deg),
+                timeout_s=None if budget is None else max(budget, 0.0),
+                max_centroids=int(max_centroids),
+                saturation_dn=saturation,
+                gain_e_per_dn=gain_e_per_dn,
+                also=stage[1:],
+            )
+            times[0] += out.detect_time_s
+            times[1] += out.result.solve_time_s
+            if out.result.status != "no_match":
+                break
+        return out
+
+    out = search(pixels)
     parity = 1
-    if mirror and out.result.status == "no_match":
+    if mirror and out.result.status == "no_match" and (timeout_s is None or time.perf_counter() - t_start < timeout_s):
         # Nothing matched: the same searches on the left-right mirror (the sky seen through a diagonal mirror, or
         # a FITS written bottom-up and read top-down, has the other handedness; no rotation maps it onto the sky).
-        mirrored = np.ascontiguousarray(pixels[:, ::-1])
-        for k, stage in enumerate(stages):
-            budget = None if timeout_s is None else timeout_s - (time.perf_counter() - t_start)
-            if budget is not None and budget <= 0.0:
-                break
-            m_out = stage[0].solve_image(
-                mirrored, camera=cam, fov_estimate_deg=None if fov_deg is None else float(fov_deg),
-                fov_max_error_deg=float(fov_max_error_deg), timeout_s=budget, max_centroids=int(max_centroids),
-                saturation_dn=saturation, gain_e_per_dn=gain_e_per_dn, also=stage[1:])
-            detect_s += m_out.detect_time_s
-            solve_s += m_out.result.solve_time_s
-            if m_out.result.solved:
-                out, parity = m_out, -1
-                break
-            if m_out.result.status != "no_match":
-                break
+        m_out = search(np.ascontiguousarray(pixels[:, ::-1]))
+        if m_out.result.solved:
+            out, parity = m_out, -1
+    detect_s, solve_s = times
     res = out.result
     xy = mirror_px(out.xy_px, int(w)) if parity < 0 else out.xy_px
     return ImageSolution(res, xy, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,

@@ -116,10 +116,10 @@ def write_corr(path: Path, result: object, catalogs: list[object], xy_px: np.nda
     res = np.asarray(result.match_residual_arcsec, dtype=np.float64)  # type: ignore[attr-defined]
     lookup: dict[int, tuple[float, float, float]] = {}
     for cat in reversed(catalogs):
-        ra, dec = ra_dec_deg(cat.v_icrs)  # type: ignore[attr-defined]
-        mag = np.asarray(cat.mag_v)  # type: ignore[attr-defined]
-        lookup.update({int(h): (float(a), float(d), float(m))
-                       for h, a, d, m in zip(np.asarray(cat.hip), ra, dec, mag, strict=True)})  # type: ignore[attr-defined]
+        cat_ra, cat_dec = ra_dec_deg(cat.v_icrs)  # type: ignore[attr-defined]
+        cat_mag = np.asarray(cat.mag_v)  # type: ignore[attr-defined]
+        lookup.update({int(h): (float(a), float(d), float(m))  # type: ignore[attr-defined]
+                       for h, a, d, m in zip(np.asarray(cat.hip), cat_ra, cat_dec, cat_mag, strict=True)})
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     with open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
