@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from startrack._core import Catalog, SolveResult
 from startrack.catalog import ra_dec_deg
 from startrack.errors import UsageError
 
@@ -106,19 +107,18 @@ def claim(path: Path, overwrite: bool) -> bool:
     return True
 
 
-def write_corr(path: Path, result: object, catalogs: list[object], xy_px: np.ndarray | None = None) -> None:
+def write_corr(path: Path, result: SolveResult, catalogs: list[Catalog], xy_px: np.ndarray | None = None) -> None:
     """The identified stars of a solved ``result`` as CSV (:data:`CORR_COLUMNS`): the centroid (``xy_px``, else the
     result's match pixels), the HIP number, the catalog star's ICRS direction at the catalog epoch and V magnitude
     (looked up by HIP in the first of ``catalogs`` that has it), and the residual."""
-    hips = np.asarray(result.match_hip, dtype=np.int64)  # type: ignore[attr-defined]
-    xy = np.asarray(result.match_xy_px if xy_px is None else xy_px,  # type: ignore[attr-defined]
-                    dtype=np.float64).reshape(-1, 2)
-    res = np.asarray(result.match_residual_arcsec, dtype=np.float64)  # type: ignore[attr-defined]
+    hips = np.asarray(result.match_hip, dtype=np.int64)
+    xy = np.asarray(result.match_xy_px if xy_px is None else xy_px, dtype=np.float64).reshape(-1, 2)
+    res = np.asarray(result.match_residual_arcsec, dtype=np.float64)
     lookup: dict[int, tuple[float, float, float]] = {}
     for cat in reversed(catalogs):
-        cat_ra, cat_dec = ra_dec_deg(cat.v_icrs)  # type: ignore[attr-defined]
-        cat_mag = np.asarray(cat.mag_v)  # type: ignore[attr-defined]
-        lookup.update({int(h): (float(a), float(d), float(m))  # type: ignore[attr-defined]
+        cat_ra, cat_dec = ra_dec_deg(cat.v_icrs)
+        cat_mag = np.asarray(cat.mag_v)
+        lookup.update({int(h): (float(a), float(d), float(m))
                        for h, a, d, m in zip(np.asarray(cat.hip), cat_ra, cat_dec, cat_mag, strict=True)})
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     with open(tmp, "w", newline="", encoding="utf-8") as fh:
