@@ -1640,8 +1640,9 @@ impl Solver {
         (jtj, jtr, chi2)
     }
 
-    /// Drops from `self.match_of` every match whose pixel residual at the current projection (`self.field`) is
-    /// improbable: above `outlier_gate_sigma` times its own sigma (the caller's, else the default) times the robust
+    /// Drops from `self.match_of` every match whose pixel residual at the current projection (`self.field`),
+    /// corrected for its leverage (the deleted residual of `deleted_residual`: what it would be in a fit without
+    /// the star), is improbable: above `outlier_gate_sigma` times its own sigma (the caller's, else the default) times the robust
     /// scale of all the normalised residuals (their median over 1.1774, the median of a 2-D Gaussian's radius in
     /// sigmas). With the caller's sigmas the scale is at least 1, so honest sigmas gate at `outlier_gate_sigma`;
     /// without them the default sigma is only a placeholder and the scale goes both ways, down to
