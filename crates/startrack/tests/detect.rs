@@ -124,6 +124,41 @@ fn brightest_first_and_max_stars_keeps_the_brightest() {
     }
 }
 
+#[test]
+fn detect_more_equals_a_fresh_detection_with_more_stars() {
+    // 150 stars and hot pixels: a 4-star detection measures 24 candidates and leaves the rest unmeasured; asking
+    // the same detector for more stars of the same frame must give exactly a fresh detection with that many.
+    let (w, h) = (400, 400);
+    let truth = random_stars(150, w, h, 1.1, (1e3, 1e5), 6.0, 9.0, 21);
+    let mut img = noisy_u16(&render(w, h, 100.0, &truth), 4.0, 22);
+    for k in 0..40 {
+        img[(37 * k + 11) % h * w + (53 * k + 7) % w] = 3000;
+    }
+    let frame = Frame::contiguous(&img, w, h).unwrap();
+    let base = DetectConfig { max_stars: 4, ..cfg(Method::Iwc) };
+    let mut det = Detector::new(base).unwrap();
+    let first = det.detect(&frame);
+    assert!(first.n_unmeasured > 0, "the test needs unmeasured candidates");
+    for more in [4, 30, 1000] {
+        let mut again = startrack::detect::Detections::default();
+        det.detect_more_into(&frame, more, &mut again);
+        let fresh = Detector::new(DetectConfig { max_stars: more, ..base }).unwrap().detect(&frame);
+        assert_eq!(format!("{again:?}"), format!("{fresh:?}"), "max_stars {more}"); // NaN fields: Debug text
+    }
+    // A new frame after that is detected from scratch, not from the memo.
+    let other = noisy_u16(&render(w, h, 100.0, &truth[..20]), 4.0, 23);
+    let other = Frame::contiguous(&other, w, h).unwrap();
+    let mut again = startrack::detect::Detections::default();
+    det.detect_into(&other, &mut again);
+    let fresh = Detector::new(base).unwrap().detect(&other);
+    assert_eq!(format!("{again:?}"), format!("{fresh:?}"));
+    // Another size: detected from scratch with the asked number of stars.
+    let small = Frame::contiguous(&img[..w * 100], w, 100).unwrap();
+    det.detect_more_into(&small, 50, &mut again);
+    let fresh = Detector::new(DetectConfig { max_stars: 50, ..base }).unwrap().detect(&small);
+    assert_eq!(format!("{again:?}"), format!("{fresh:?}"));
+}
+
 /// Noise-free stamp errors over a grid of sub-pixel phases; returns the largest error, pixels.
 fn max_noise_free_error(method: Method, sigma: f64, roi: usize, psf_known: bool) -> f64 {
     let (w, h) = (31, 31);

@@ -14,6 +14,11 @@
 //!    robust as the paper's border mean but not pulled by one bright border pixel), then the stars are sorted by
 //!    flux and the `max_stars` brightest returned. A flux too large for the peak is rejected as `Diffuse`.
 //!
+//! More stars of the same frame ([`Detector::detect_more_into`], e.g. the image solver's crowded-frame retry) reuse
+//! steps 1-2 and every measurement of step 4: a candidate's rejection looks only at the kept candidates before
+//! it, so the kept list of a larger `max_stars` starts with the smaller one's, and only the candidates beyond
+//! it are measured. The result is exactly that of a detector configured with the larger `max_stars`.
+//!
 //! [`window`] measures only inside given windows (tracking). [`psf`] holds the pixel-integrated Gaussian used
 //! by the fit, the Cramer-Rao bound and the S-curve calibration.
 //!
@@ -395,6 +400,75 @@ pub struct Detector {
     window_border: Vec<f64>,
     col_counts: Vec<u16>,
     row_counts: Vec<u16>,
+    /// The last scan, for [`Detector::detect_more_into`] (`None` after an unusable frame).
+    scan: Option<ScanState>,
+    /// The measurement of each kept candidate of the last scan, by position in the kept list.
+    memo: Vec<Measured>,
+}
+
+/// What steps 3-4 need from a scan (steps 1-2), kept for [`Detector::detect_more_into`].
+#[derive(Debug, Clone, Copy)]
+struct ScanState {
+    width: usize,
+    height: usize,
+    floor: f64,
+    sigma: f64,
+    local_sigma: bool,
+    /// The estimated noise was exactly zero (with no region: a blank frame).
+    blank_noise: bool,
+    frame_stats: FrameStats,
+}
+
+/// The frame statistics of a [`Detections`] (everything but the lists and the per-candidate counts).
+#[derive(Debug, Clone, Copy, Default)]
+struct FrameStats {
+    background_dn: f64,
+    sigma_dn: f64,
+    threshold_dn: f64,
+    k_sigma_used: f64,
+    threshold_retries: usize,
+    local_background: bool,
+    n_regions: usize,
+    n_crossing_px: usize,
+    nonfinite_fraction: f64,
+    saturated_fraction: f64,
+}
+
+impl FrameStats {
+    fn of(d: &Detections) -> Self {
+        FrameStats {
+            background_dn: d.background_dn,
+            sigma_dn: d.sigma_dn,
+            threshold_dn: d.threshold_dn,
+            k_sigma_used: d.k_sigma_used,
+            threshold_retries: d.threshold_retries,
+            local_background: d.local_background,
+            n_regions: d.n_regions,
+            n_crossing_px: d.n_crossing_px,
+            nonfinite_fraction: d.nonfinite_fraction,
+            saturated_fraction: d.saturated_fraction,
+        }
+    }
+
+    fn apply(&self, d: &mut Detections) {
+        d.background_dn = self.background_dn;
+        d.sigma_dn = self.sigma_dn;
+        d.threshold_dn = self.threshold_dn;
+        d.k_sigma_used = self.k_sigma_used;
+        d.threshold_retries = self.threshold_retries;
+        d.local_background = self.local_background;
+        d.n_regions = self.n_regions;
+        d.n_crossing_px = self.n_crossing_px;
+        d.nonfinite_fraction = self.nonfinite_fraction;
+        d.saturated_fraction = self.saturated_fraction;
+    }
+}
+
+/// One kept candidate after step 4.
+#[derive(Debug, Clone, Copy)]
+enum Measured {
+    Star(Star),
+    Rejected(RejectReason),
 }
 
 /// Noise floor applied to an estimated sigma: half a DN on integer frames (quantisation), a tiny relative
@@ -418,6 +492,8 @@ impl Detector {
             window_border: Vec::with_capacity(4 * 1024),
             col_counts: Vec::new(),
             row_counts: Vec::new(),
+            scan: None,
+            memo: Vec::new(),
         })
     }
 
@@ -456,12 +532,51 @@ impl Detector {
 
     /// Detects into a reused result (no allocation once the buffers have grown to the frame's needs).
     pub fn detect_into<P: Pixel>(&mut self, frame: &Frame<'_, P>, out: &mut Detections) {
+        self.scan = None;
+        self.memo.clear();
         out.reset();
+        let Some(scan) = self.scan_frame(frame, out) else { return };
+        self.scan =
+            Some(ScanState { width: frame.width(), height: frame.height(), frame_stats: FrameStats::of(out), ..scan });
+        self.select_and_measure(frame, &scan, self.cfg.max_stars, out);
+    }
+
+    /// [`Detector::detect_into`] with `max_stars` stars instead of the configured number, on the frame of the last
+    /// detection: its background, threshold scan and star measurements are reused, so only candidates it left
+    /// unmeasured cost anything. The result is what a detector with `max_stars` set would return. The frame must
+    /// be the last one detected (the caller's promise: only its size is checked; a frame of another size, or
+    /// no earlier detection, is detected from scratch).
+    pub fn detect_more_into<P: Pixel>(&mut self, frame: &Frame<'_, P>, max_stars: usize, out: &mut Detections) {
+        let Some(scan) = self.scan.filter(|s| (s.width, s.height) == (frame.width(), frame.height())) else {
+            let cfg = self.cfg;
+            self.cfg.max_stars = max_stars.max(1);
+            self.detect_into(frame, out);
+            self.cfg = cfg;
+            return;
+        };
+        out.reset();
+        scan.frame_stats.apply(out);
+        self.select_and_measure(frame, &scan, max_stars.max(1), out);
+    }
+
+    /// [`Detector::detect_more_into`] for a frame whose pixel type is known only at run time.
+    pub fn detect_more_any_into(&mut self, frame: &AnyFrame<'_>, max_stars: usize, out: &mut Detections) {
+        match frame {
+            AnyFrame::U8(f) => self.detect_more_into(f, max_stars, out),
+            AnyFrame::U16(f) => self.detect_more_into(f, max_stars, out),
+            AnyFrame::F32(f) => self.detect_more_into(f, max_stars, out),
+            AnyFrame::F64(f) => self.detect_more_into(f, max_stars, out),
+        }
+    }
+
+    /// Steps 1-2 of the module docs: background, noise, threshold scan (raised while it trips the crossing cap).
+    /// Fills `out`'s frame statistics; `None` (with `out.status` set) for an unusable frame.
+    fn scan_frame<P: Pixel>(&mut self, frame: &Frame<'_, P>, out: &mut Detections) -> Option<ScanState> {
         let cfg = self.cfg;
         let (w, h) = (frame.width(), frame.height());
         if w < 3 || h < 3 {
             out.status = FrameStatus::TooSmall;
-            return;
+            return None;
         }
         let sat = self.saturation::<P>();
         // 1. Background and noise.
@@ -479,11 +594,11 @@ impl Detector {
         out.k_sigma_used = cfg.k_sigma;
         if stats.nonfinite_fraction > 0.5 {
             out.status = FrameStatus::NonFinite;
-            return;
+            return None;
         }
         if stats.saturated_fraction > 0.5 {
             out.status = FrameStatus::Saturated;
-            return;
+            return None;
         }
         // 2. Threshold and grouping.
         // A scan that trips the crossing cap is repeated at a higher threshold (a bounded number of times):
@@ -502,22 +617,48 @@ impl Detector {
             }
             if out.threshold_retries == cfg.threshold_retries {
                 out.status = FrameStatus::TooManyCrossings;
-                return;
+                return None;
             }
             out.threshold_retries += 1;
             k *= THRESHOLD_RETRY_FACTOR;
             out.k_sigma_used = k;
             out.threshold_dn = level + k * sigma;
         }
+        Some(ScanState {
+            width: w,
+            height: h,
+            floor,
+            sigma,
+            local_sigma,
+            blank_noise: stats.sigma_dn == 0.0,
+            frame_stats: FrameStats::default(),
+        })
+    }
+
+    /// Steps 3-4 of the module docs on the regions of the last scan: rejection, ordering, centroiding of the
+    /// `2 max_stars + 16` brightest kept candidates (reusing [`Detector::memo`]'s measurements), the `max_stars`
+    /// brightest returned.
+    fn select_and_measure<P: Pixel>(
+        &mut self,
+        frame: &Frame<'_, P>,
+        scan: &ScanState,
+        max_stars: usize,
+        out: &mut Detections,
+    ) {
+        let cfg = self.cfg;
+        let (w, h) = (frame.width(), frame.height());
+        let (floor, sigma, local_sigma) = (scan.floor, scan.sigma, scan.local_sigma);
+        let level = self.bg.level_dn();
         // 3. Rejection and ordering.
-        let max_listed = 4 * cfg.max_stars + 64;
+        let max_listed = 4 * max_stars + 64;
         let sharp_limit = cfg.sharp_sigma_min_px.map(reject::sharpness_limit);
         let diffuse_limit = cfg.max_psf_sigma_px.map(reject::diffuse_limit);
-        let n_measure = 2 * cfg.max_stars + 16;
+        let n_measure = 2 * max_stars + 16;
         // Capacity bounded by the settings (stars <= measured <= n_measure, rejected <= max_listed), reserved
         // once so later frames never grow these; candidates get the labeller's headroom.
         out.stars.reserve(n_measure);
         out.rejected.reserve(max_listed);
+        self.memo.reserve(n_measure);
         self.cands.clear();
         self.cands.reserve(self.labeler.regions().len().max(label::RESERVED_RUNS.min(cfg.max_runs)));
         for (k, r) in self.labeler.regions().iter().enumerate() {
@@ -576,69 +717,92 @@ impl Detector {
                 }
             }
         }
-        // 4. Centroiding.
+        // 4. Centroiding. The kept list of a scan starts the same whatever `max_stars` (a candidate's rejection
+        // looks only at the kept candidates before it), so measurements are memoised by position in it.
         let noise_base = NoiseModel { background_dn: level, sigma_dn: sigma, gain_e_per_dn: cfg.gain_e_per_dn };
         for k in 0..self.kept.len() {
             let (idx, _) = self.kept[k];
             let r = self.labeler.regions()[idx as usize];
-            let (i, j) = (r.peak_i as usize, r.peak_j as usize);
-            let roi = Roi::centred(i, j, cfg.roi_px, 0, 0, w, h);
-            let sig_here = if local_sigma { self.sigma_here(&r, floor) } else { sigma };
-            let noise = NoiseModel { background_dn: self.bg.at(i, j), sigma_dn: sig_here, ..noise_base };
-            // Saturated stars are not repaired: their flat tops are not the model, and the estimator's symmetric
-            // clipping of them is better than masking their wings (their sigma is inflated by the chi-square).
-            let k_out = cfg.outlier_k_sigma.filter(|_| r.n_sat == 0);
-            let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, k_out) else {
-                push_rejected(out, &r, RejectReason::CentroidFailed, max_listed);
-                continue;
+            let measured = match self.memo.get(k) {
+                Some(&m) => m,
+                None => {
+                    let m = self.measure_region(frame, &r, &noise_base, floor, local_sigma, diffuse_limit);
+                    self.memo.push(m);
+                    m
+                }
             };
-            if let Some(lim) = diffuse_limit.filter(|_| r.n_sat == 0) {
-                if reject::is_diffuse(c.flux_dn, r.peak_dn - noise.background_dn, noise.sigma_dn, lim) {
-                    push_rejected(out, &r, RejectReason::Diffuse, max_listed);
-                    continue;
-                }
+            match measured {
+                Measured::Star(star) => out.stars.push(star),
+                Measured::Rejected(why) => push_rejected(out, &r, why, max_listed),
             }
-            let elong = r.elongation();
-            let mut flags = 0;
-            if r.n_sat > 0 {
-                flags |= FLAG_SATURATED;
-            }
-            if elong > cfg.elongation_max && r.npix >= 6 {
-                if cfg.reject_streaks {
-                    push_rejected(out, &r, RejectReason::Streak, max_listed);
-                    continue;
-                }
-                flags |= FLAG_ELONGATED;
-            }
-            if edge {
-                flags |= FLAG_EDGE;
-            }
-            if q.n_masked > 0 {
-                flags |= FLAG_REPAIRED;
-            }
-            if q.unreliable {
-                flags |= FLAG_UNRELIABLE;
-            }
-            let star = make_star(&c, &noise, r.peak_dn, r.npix, elong, flags);
-            if !(star.snr >= cfg.min_snr) {
-                push_rejected(out, &r, RejectReason::LowSnr, max_listed);
-                continue;
-            }
-            out.stars.push(star);
         }
         // Unstable sorts (no allocation), made deterministic by a positional tie-break.
         out.stars.sort_unstable_by(|a, b| {
             b.flux_dn.total_cmp(&a.flux_dn).then(a.y_px.total_cmp(&b.y_px)).then(a.x_px.total_cmp(&b.x_px))
         });
-        out.stars.truncate(cfg.max_stars);
+        out.stars.truncate(max_stars);
         out.rejected.sort_unstable_by(|a, b| {
             b.sum_dn.total_cmp(&a.sum_dn).then(a.y_px.total_cmp(&b.y_px)).then(a.x_px.total_cmp(&b.x_px))
         });
         out.status = if out.stars.is_empty() {
-            if stats.sigma_dn == 0.0 && out.n_regions == 0 { FrameStatus::Blank } else { FrameStatus::NoStars }
+            if scan.blank_noise && out.n_regions == 0 { FrameStatus::Blank } else { FrameStatus::NoStars }
         } else {
             FrameStatus::Ok
         };
+    }
+
+    /// Step 4 for one kept candidate: its star, or why it is rejected.
+    fn measure_region<P: Pixel>(
+        &mut self,
+        frame: &Frame<'_, P>,
+        r: &RegionStats,
+        noise_base: &NoiseModel,
+        floor: f64,
+        local_sigma: bool,
+        diffuse_limit: Option<f64>,
+    ) -> Measured {
+        let cfg = self.cfg;
+        let (w, h) = (frame.width(), frame.height());
+        let (i, j) = (r.peak_i as usize, r.peak_j as usize);
+        let roi = Roi::centred(i, j, cfg.roi_px, 0, 0, w, h);
+        let sig_here = if local_sigma { self.sigma_here(r, floor) } else { noise_base.sigma_dn };
+        let noise = NoiseModel { background_dn: self.bg.at(i, j), sigma_dn: sig_here, ..*noise_base };
+        // Saturated stars are not repaired: their flat tops are not the model, and the estimator's symmetric
+        // clipping of them is better than masking their wings (their sigma is inflated by the chi-square).
+        let k_out = cfg.outlier_k_sigma.filter(|_| r.n_sat == 0);
+        let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, k_out) else {
+            return Measured::Rejected(RejectReason::CentroidFailed);
+        };
+        if let Some(lim) = diffuse_limit.filter(|_| r.n_sat == 0) {
+            if reject::is_diffuse(c.flux_dn, r.peak_dn - noise.background_dn, noise.sigma_dn, lim) {
+                return Measured::Rejected(RejectReason::Diffuse);
+            }
+        }
+        let elong = r.elongation();
+        let mut flags = 0;
+        if r.n_sat > 0 {
+            flags |= FLAG_SATURATED;
+        }
+        if elong > cfg.elongation_max && r.npix >= 6 {
+            if cfg.reject_streaks {
+                return Measured::Rejected(RejectReason::Streak);
+            }
+            flags |= FLAG_ELONGATED;
+        }
+        if edge {
+            flags |= FLAG_EDGE;
+        }
+        if q.n_masked > 0 {
+            flags |= FLAG_REPAIRED;
+        }
+        if q.unreliable {
+            flags |= FLAG_UNRELIABLE;
+        }
+        let star = make_star(&c, &noise, r.peak_dn, r.npix, elong, flags);
+        if !(star.snr >= cfg.min_snr) {
+            return Measured::Rejected(RejectReason::LowSnr);
+        }
+        Measured::Star(star)
     }
 
     fn sigma_here(&self, r: &RegionStats, floor: f64) -> f64 {

@@ -18,7 +18,9 @@
 //!    brightest list, while stars at 10-30 deg FOV are sparse (a few dozen per frame). Detect up to
 //!    `crowded_max_detections` (global background), drop every detection with another within
 //!    `radius = frac * max(W, H)` (both members of a close pair go: a star beside clutter is lost, a cluster is
-//!    gone), and solve the brightest `detect.max_stars` isolated ones. The solver still verifies every candidate
+//!    gone), and solve the brightest `detect.max_stars` isolated ones. With a global step-1 background this
+//!    detection is step 1's with more stars ([`Detector::detect_more_into`]: its scan and measurements are
+//!    reused, only the candidates it left unmeasured are measured). The solver still verifies every candidate
 //!    against the whole catalog, so this changes what is tried, not what is accepted.  Step 3 runs first within
 //!    [`PRIMARY_PATTERN_BUDGET`] patterns; a frame not solved by then is more likely clutter, so step 4 runs, and
 //!    only if it fails does step 3 run again without the budget: a cluttered frame does not pay for every pattern
@@ -144,6 +146,7 @@ pub struct ImageSolver {
     cfg: ImageSolveConfig,
     primary: Detector,
     local: Option<Detector>,
+    /// The crowded retry's detector, when the primary's background is local (else the primary serves it).
     crowded: Option<Detector>,
     detections: Detections,
     retry: Detections,
@@ -165,8 +168,10 @@ impl ImageSolver {
             .retry_local_background_cell_px
             .map(|c| Detector::new(DetectConfig { local_background_cell_px: Some(c), ..cfg.detect }))
             .transpose()?;
+        // A primary with a global background serves the crowded retry itself (`Detector::detect_more_into`).
         let crowded = cfg
             .crowded_isolation_radius_frac
+            .filter(|_| cfg.detect.local_background_cell_px.is_some())
             .map(|_| {
                 Detector::new(DetectConfig {
                     local_background_cell_px: None,
@@ -286,7 +291,7 @@ impl ImageSolver {
         // Step 3 first within a pattern budget: a frame that has not solved after PRIMARY_PATTERN_BUDGET patterns
         // (real star fields solve within a few dozen) is more likely clutter, so step 4 runs first, and only if it
         // fails does step 3 run again without the budget (tree.jpg: 27,000 patterns of lit foliage, then the
-        // isolated detections that solve it).
+        // isolated detections that solve it; step 4's detection reuses step 1's scan and measurements).
         let mut patterns = 0usize;
         let mut budget_spent = false;
         let outcome = {
@@ -353,19 +358,25 @@ impl ImageSolver {
         should_stop: &mut dyn FnMut(usize) -> bool,
         now: &dyn Fn() -> f64,
     ) -> Result<(Option<SolveOutcome>, f64, f64)> {
-        let (Some(frac), Some(crowded)) = (self.cfg.crowded_isolation_radius_frac, self.crowded.as_mut()) else {
+        let Some(frac) = self.cfg.crowded_isolation_radius_frac else {
             return Ok((None, 0.0, 0.0));
         };
         let t0 = now();
-        crowded.detect_any_into(frame, &mut self.retry);
+        // The crowded detection is the primary one with a global background and more stars: from a global
+        // primary, its scan and measurements are reused (`detect_more`); otherwise a detector of its own.
+        match self.crowded.as_mut() {
+            Some(d) => d.detect_any_into(frame, &mut self.retry),
+            None => self.primary.detect_more_any_into(frame, self.cfg.crowded_max_detections, &mut self.retry),
+        }
+        let stars = &self.retry.stars;
         let radius_px = frac * frame.width().max(frame.height()) as f64;
         self.crowded_xy_px.clear();
-        self.crowded_xy_px.extend(self.retry.stars.iter().map(|s| [s.x_px, s.y_px]));
+        self.crowded_xy_px.extend(stars.iter().map(|s| [s.x_px, s.y_px]));
         mark_crowded(&self.crowded_xy_px, radius_px, &mut self.order, &mut self.crowded_neighbour);
         // The stars are brightest first: the first `max_stars` isolated ones are the brightest isolated.
         self.iso_xy_px.clear();
         self.iso_sigma_px.clear();
-        for (s, &crowded) in self.retry.stars.iter().zip(&self.crowded_neighbour) {
+        for (s, &crowded) in stars.iter().zip(&self.crowded_neighbour) {
             if !crowded && self.iso_xy_px.len() < self.cfg.detect.max_stars {
                 self.iso_xy_px.push([s.x_px, s.y_px]);
                 self.iso_sigma_px.push(usable_sigma(s.sigma_px, params.default_sigma_px));
@@ -385,8 +396,9 @@ impl ImageSolver {
 }
 
 /// Patterns step 3 may try before step 4 is tried first (module docs): real frames solve within a few dozen, the
-/// synthetic hostile sets' p99 is about 500; a cluttered frame's list has tens of thousands.
-pub const PRIMARY_PATTERN_BUDGET: usize = 3000;
+/// synthetic hostile sets' p99 is about 500; a cluttered frame's list has tens of thousands. A frame over it
+/// loses no solve, only time: step 3 runs again without the budget when step 4 fails.
+pub const PRIMARY_PATTERN_BUDGET: usize = 1000;
 
 /// A detection's sigma, or `default_px` where it is not a usable number.
 fn usable_sigma(sigma_px: f64, default_px: f64) -> f64 {
