@@ -344,7 +344,10 @@ def test_cli_detect_json_table_and_overlay(tmp_path, capsys, field):
     ov = tmp_path / "ov.png"
     assert main(["detect", str(path), "--overlay", str(ov)]) == 0
     capsys.readouterr()
-    assert Image.open(ov).size == (256, 200)
+    # Enlarged by a whole factor (4) so that the legend and labels fit: the longer side reaches MIN_SIDE_PX.
+    from startrack.io.overlay import MIN_SIDE_PX
+
+    assert Image.open(ov).size == (1024, 800) and max(Image.open(ov).size) >= MIN_SIDE_PX
     mtime = ov.stat().st_mtime_ns
     assert main(["detect", str(path), "--overlay", str(ov)]) == 2
     assert "exists" in capsys.readouterr().err and ov.stat().st_mtime_ns == mtime

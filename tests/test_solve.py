@@ -238,7 +238,7 @@ def test_cli_solve_centroids(catalog: _core.Catalog, tmp_path: Path, capsys: pyt
                      "--json", "--wcs", str(tmp_path / "w.fits")])
     out = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert code == 0 and out[0]["status"] == "solved"
-    assert boresight_error_rad(np.array(out[0]["quaternion_xyzw"]), q) < 30 * ARCSEC
+    assert boresight_error_rad(np.array(out[0]["cam_from_icrs_xyzw"]), q) < 30 * ARCSEC
     assert (tmp_path / "w.fits").is_file()
     assert cli_main(["solve", "--centroids", str(f), "--fov-deg", "16", "--width-px", "1024", "--height-px",
                      "768"]) == 0
@@ -396,16 +396,19 @@ def test_cli_solve_image_overlay_and_wcs(tmp_path: Path, capsys: pytest.CaptureF
     assert cli_main(["solve", str(img), "--json", "--overlay", str(ov), "--wcs", str(wcs_file)]) == 0
     d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "solved" and len(d["matches"]) >= 10
-    assert boresight_error_rad(np.asarray(d["quaternion_xyzw"]), q_true) < math.radians(10 / 3600)
+    assert boresight_error_rad(np.asarray(d["cam_from_icrs_xyzw"]), q_true) < math.radians(10 / 3600)
     assert d["fov_x_sigma_deg"] > 0 and abs(d["fov_x_deg"] - 16.03) < 5 * d["fov_x_sigma_deg"] + 0.01
 
     png = np.asarray(Image.open(ov).convert("RGB")).astype(int)
     assert png.shape[:2] == (1024, 1024)
     lime = (png[..., 1] > 200) & (png[..., 0] < 80) & (png[..., 2] < 80)
     for m in d["matches"]:
-        # The circle has an 8 px radius: lime pixels in a ring around the star, none needed at its centre.
+        # The circle has a 10 px radius: lime pixels in a ring around the star, none needed at its centre (the
+        # title and legend boxes, at the left corners, may cover a star).
         x, y = int(m["x_px"]), int(m["y_px"])
-        ring = lime[max(y - 11, 0): y + 12, max(x - 11, 0): x + 12]
+        if x < 450 and (y < 110 or y > 1024 - 110):
+            continue
+        ring = lime[max(y - 13, 0): y + 14, max(x - 13, 0): x + 14]
         assert ring.sum() >= 10, f"no circle around HIP {m['hip']}"
 
     import warnings
@@ -462,7 +465,7 @@ def test_solve_every_image_format(fmt: str, simulated_frame_and_truth, tmp_path:
     assert cli_main(["solve", str(path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "solved"
-    assert boresight_error_rad(np.asarray(d["quaternion_xyzw"]), q) < 10 * ARCSEC
+    assert boresight_error_rad(np.asarray(d["cam_from_icrs_xyzw"]), q) < 10 * ARCSEC
 
 
 def test_wcs_of_a_distorted_real_frame() -> None:
@@ -535,7 +538,7 @@ def test_cli_solve_with_a_catalog_of_your_own_and_the_gain(tmp_path: Path, capsy
     d = json.loads(capsys.readouterr().out.splitlines()[0])
     assert d["status"] == "solved"
     q_true = np.asarray(truth["attitude"]["cam_from_icrs_xyzw"])
-    v = Rotation.from_quat(d["quaternion_xyzw"]).inv().apply([0.0, 0.0, 1.0])
+    v = Rotation.from_quat(d["cam_from_icrs_xyzw"]).inv().apply([0.0, 0.0, 1.0])
     v_true = Rotation.from_quat(q_true).inv().apply([0.0, 0.0, 1.0])
     assert math.degrees(math.acos(min(1.0, float(np.dot(v, v_true))))) * 3600 < 10.0
     assert cli_main(["solve", str(img), "--gain", "-1"]) == 2

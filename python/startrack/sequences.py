@@ -47,6 +47,7 @@ from startrack._core import (
     quaternion_from_pointing,
     quest,
 )
+from startrack.catalog import angle_between_deg, v_icrs_from_ra_dec_deg
 from startrack.errors import InvalidParameterError
 from startrack.simulate import FrameSimulator
 
@@ -277,7 +278,7 @@ def series_stats(s: Series) -> SeriesStats:
     cosd = math.cos(math.radians(float(np.mean(dec))))
     b_est = _boresight(s.ra_deg[v], dec)
     b_true = _boresight(s.true_ra_deg[v], s.true_dec_deg[v])
-    cross = np.degrees(np.arctan2(np.linalg.norm(np.cross(b_est, b_true), axis=1), np.sum(b_est * b_true, axis=1)))
+    cross = angle_between_deg(b_est, b_true)
     roll_err = _wrap_deg(s.roll_deg[v] - s.true_roll_deg[v])
     sig = s.sigma_cam_rad[v]
     return SeriesStats(
@@ -298,8 +299,7 @@ def series_stats(s: Series) -> SeriesStats:
 
 
 def _boresight(ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    ra, dec = np.radians(ra_deg), np.radians(dec_deg)
-    return np.stack([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)], axis=-1)
+    return v_icrs_from_ra_dec_deg(ra_deg, dec_deg)
 
 
 # ---- truth + frames -------------------------------------------------------------------------------------------

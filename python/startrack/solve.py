@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import csv
 import functools
+import math
 import os
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,6 +29,7 @@ import numpy.typing as npt
 
 from startrack._core import Camera, Catalog, PatternIndex, Solver, SolveResult
 from startrack.catalog import DEFAULT_CATALOG_PATH, load_catalog
+from startrack.detection import DetectOptions
 from startrack.errors import CatalogFileError, InvalidParameterError, UsageError
 
 if TYPE_CHECKING:
@@ -99,14 +102,31 @@ def load_index(
     return index
 
 
-def deep_catalog() -> Catalog:
-    """The V <= :data:`DEEP_CATALOG_MAG_LIMIT_V` catalog at the shipped catalog's epoch, compiled from the packaged
-    Hipparcos on first use (about a second) and cached beside the pattern indexes (:func:`cache_dir`); an unreadable
-    cached file is compiled again. Falls back to compiling into memory when the cache cannot be written."""
+def catalog_at(mag_limit_v: float, epoch_jyear: float | None = None) -> Catalog:
+    """The shipped catalog's stars to V <= ``mag_limit_v`` at ``epoch_jyear`` (default: the shipped catalog's
+    epoch, J2027.0): the shipped catalog itself when both are its own, else compiled from the packaged Hipparcos
+    with proper motion to the epoch (about a second), cached beside the pattern indexes (:func:`cache_dir`); an
+    unreadable cached file is compiled again, and an unwritable cache compiles into memory."""
+    from startrack.catalog.compile import _check_params
+
+    shipped = _shipped_catalog()
+    epoch = shipped.epoch_jyear if epoch_jyear is None else float(epoch_jyear)
+    mag, epoch = _check_params(mag_limit_v, epoch)
+    if mag == shipped.mag_limit_v and epoch == shipped.epoch_jyear:
+        return shipped
+    return _compiled_catalog(mag, epoch)
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped_catalog() -> Catalog:
+    return load_catalog(DEFAULT_CATALOG_PATH)
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_catalog(mag: float, epoch: float) -> Catalog:
     from startrack.catalog.compile import build_catalog, write_catalog
 
-    epoch = load_catalog(DEFAULT_CATALOG_PATH).epoch_jyear
-    path = cache_dir() / f"hip_v{_fmt(DEEP_CATALOG_MAG_LIMIT_V)}_j{_fmt(epoch)}.stcat"
+    path = cache_dir() / f"hip_v{_fmt(mag)}_j{_fmt(epoch)}.stcat"
     if path.is_file():
         try:
             return load_catalog(path)
@@ -114,22 +134,40 @@ def deep_catalog() -> Catalog:
             pass
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_catalog(path, DEEP_CATALOG_MAG_LIMIT_V, epoch, overwrite=True)
+        write_catalog(path, mag, epoch, overwrite=True)
         return load_catalog(path)
     except OSError:
-        return Catalog.from_bytes(build_catalog(DEEP_CATALOG_MAG_LIMIT_V, epoch))
+        return Catalog.from_bytes(build_catalog(mag, epoch))
+
+
+def deep_catalog(epoch_jyear: float | None = None) -> Catalog:
+    """The V <= :data:`DEEP_CATALOG_MAG_LIMIT_V` catalog (:func:`catalog_at`) at ``epoch_jyear`` (default: the
+    shipped catalog's epoch)."""
+    return catalog_at(DEEP_CATALOG_MAG_LIMIT_V, epoch_jyear)
+
+
+def range_catalog(fov_range_deg: tuple[float, float], epoch_jyear: float | None = None) -> Catalog:
+    """The catalog a search over ``fov_range_deg`` uses: :func:`deep_catalog` for ranges ending at most at
+    :data:`DEEP_CATALOG_BELOW_DEG`, else the shipped V <= 7.5 stars; at ``epoch_jyear`` (default the shipped
+    epoch)."""
+    if fov_range_deg[1] <= DEEP_CATALOG_BELOW_DEG:
+        return deep_catalog(epoch_jyear)
+    return catalog_at(_shipped_catalog().mag_limit_v, epoch_jyear)
 
 
 @functools.lru_cache(maxsize=8)
-def _default_solver(fov_min_deg: float, fov_max_deg: float) -> Solver:
-    cat = deep_catalog() if fov_max_deg <= DEEP_CATALOG_BELOW_DEG else load_catalog(DEFAULT_CATALOG_PATH)
+def _default_solver(fov_min_deg: float, fov_max_deg: float, epoch_jyear: float | None = None) -> Solver:
+    cat = range_catalog((fov_min_deg, fov_max_deg), epoch_jyear)
     return Solver(cat, load_index(cat, fov_min_deg, fov_max_deg))
 
 
-def default_solver(fov_range_deg: tuple[float, float] = DEFAULT_FOV_RANGE_DEG) -> Solver:
-    """A solver for ``fov_range_deg`` over the shipped catalog (the deeper :func:`deep_catalog` for ranges up to
-    :data:`DEEP_CATALOG_BELOW_DEG`) and the cached index (made once per process)."""
-    return _default_solver(float(fov_range_deg[0]), float(fov_range_deg[1]))
+def default_solver(fov_range_deg: tuple[float, float] = DEFAULT_FOV_RANGE_DEG,
+                   epoch_jyear: float | None = None) -> Solver:
+    """A solver for ``fov_range_deg`` over :func:`range_catalog` (the shipped catalog, the deeper
+    :func:`deep_catalog` for ranges up to :data:`DEEP_CATALOG_BELOW_DEG`; at ``epoch_jyear``, default the shipped
+    epoch) and the cached index (made once per process)."""
+    return _default_solver(float(fov_range_deg[0]), float(fov_range_deg[1]),
+                           None if epoch_jyear is None else float(epoch_jyear))
 
 
 def solver_for_catalog(catalog: Catalog, fov_range_deg: tuple[float, float] = DEFAULT_FOV_RANGE_DEG) -> Solver:
@@ -148,10 +186,10 @@ def acquisition_search(camera: Camera, catalog: Catalog | None = None) -> tuple[
 
 
 def catalog_for_fov(fov_deg: float) -> Catalog:
-    """The catalog :func:`solve_image` searches a frame ``fov_deg`` wide with: the deeper :func:`deep_catalog`
-    when the first search range holding it ends at most at :data:`DEEP_CATALOG_BELOW_DEG`, else the shipped one."""
-    hi = _search_order(fov_deg)[0][1]
-    return deep_catalog() if hi <= DEEP_CATALOG_BELOW_DEG else load_catalog(DEFAULT_CATALOG_PATH)
+    """The catalog :func:`solve_image` searches a frame ``fov_deg`` wide with: :func:`range_catalog` of the first
+    search range holding it (the deeper :func:`deep_catalog` when it ends at most at :data:`DEEP_CATALOG_BELOW_DEG`,
+    else the shipped one)."""
+    return range_catalog(_search_order(fov_deg)[0])
 
 
 def _search_order(fov_deg: float | None) -> list[tuple[float, float]]:
@@ -160,6 +198,116 @@ def _search_order(fov_deg: float | None) -> list[tuple[float, float]]:
         return list(SEARCH_RANGES_DEG)
     holding = [r for r in SEARCH_RANGES_DEG if r[0] <= fov_deg <= r[1]]
     return holding or [DEFAULT_FOV_RANGE_DEG]
+
+
+def check_sky_hint(ra_deg: Any, dec_deg: Any, radius_deg: Any,
+                   names: tuple[str, str, str] = ("ra_deg", "dec_deg", "radius_deg")) -> tuple[float, float, float]:
+    """Validates a sky hint and returns it as floats; raises :class:`~startrack.errors.InvalidParameterError`
+    naming the field (``names``: e.g. the command line's ``--ra-deg``) and its range."""
+    out = []
+    for name, v, lo, hi, lo_open in ((names[0], ra_deg, 0.0, 360.0, False), (names[1], dec_deg, -90.0, 90.0, False),
+                                     (names[2], radius_deg, 0.0, 180.0, True)):
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            f = math.nan
+        if isinstance(v, bool) or not (math.isfinite(f) and (lo < f if lo_open else lo <= f) and f <= hi):
+            rng = f"({lo:g}, {hi:g}]" if lo_open else f"[{lo:g}, {hi:g}]"
+            raise InvalidParameterError(f"invalid {name} = {v!r}: must be a number in {rng} deg")
+        out.append(f)
+    return out[0], out[1], out[2]
+
+
+@dataclass(frozen=True)
+class SkyHint:
+    """Where the boresight (the image centre) is known to be: within ``radius_deg`` of (``ra_deg``, ``dec_deg``),
+    ICRS, degrees. :func:`solve_image` then searches only the catalog stars a frame so pointed can hold, and a
+    solution farther than ``radius_deg`` from the hint is not reported as solved (``ImageSolution.status``
+    ``"outside_hint"``). Validated on construction (``ra_deg`` in [0, 360], ``dec_deg`` in [-90, 90],
+    ``radius_deg`` in (0, 180])."""
+
+    ra_deg: float
+    dec_deg: float
+    radius_deg: float
+
+    def __post_init__(self) -> None:
+        ra, dec, r = check_sky_hint(self.ra_deg, self.dec_deg, self.radius_deg)
+        object.__setattr__(self, "ra_deg", ra)
+        object.__setattr__(self, "dec_deg", dec)
+        object.__setattr__(self, "radius_deg", r)
+
+    def separation_deg(self, ra_deg: float, dec_deg: float) -> float:
+        """The angle from the hint's centre to (``ra_deg``, ``dec_deg``), degrees."""
+        from startrack.catalog import angle_between_deg, v_icrs_from_ra_dec_deg
+
+        return float(angle_between_deg(v_icrs_from_ra_dec_deg(self.ra_deg, self.dec_deg),
+                                       v_icrs_from_ra_dec_deg(ra_deg, dec_deg)))
+
+    def to_dict(self) -> dict[str, float]:
+        return {"ra_deg": self.ra_deg, "dec_deg": self.dec_deg, "radius_deg": self.radius_deg}
+
+
+#: Margin on the half-diagonal of the widest field of a range when a hint restricts the catalog: a lens's barrel
+#: distortion sees more sky in the corners than the pinhole of the same width FOV (virgo.jpg, k1 -0.44: +6 %).
+HINT_FIELD_MARGIN = 1.15
+
+
+def hint_cone_deg(hint: SkyHint, fov_max_deg: float, width_px: int, height_px: int) -> float:
+    """The radius, degrees, of the catalog cone a hinted search over FOVs up to ``fov_max_deg`` (across the width)
+    uses: the hint's radius plus the half-diagonal of the widest frame of that aspect (times
+    :data:`HINT_FIELD_MARGIN`), rounded up to a whole degree so that frames of similar shape share one index."""
+    t = math.tan(math.radians(fov_max_deg) / 2.0)
+    half_diag = math.degrees(math.atan(t * math.hypot(1.0, height_px / max(width_px, 1))))
+    return float(math.ceil(hint.radius_deg + HINT_FIELD_MARGIN * half_diag))
+
+
+def catalog_subset(catalog: Catalog, index: npt.ArrayLike) -> Catalog:
+    """A catalog of the stars ``index`` (catalog indices) of ``catalog``, with its epoch, magnitude limit and
+    source (a new payload, so its own checksum and pattern index)."""
+    from startrack.catalog.compile import encode_catalog
+
+    i = np.unique(np.asarray(index, dtype=np.int64))  # sorted: HIP stays increasing
+    return Catalog.from_bytes(encode_catalog(
+        hip=catalog.hip[i], v_icrs=catalog.v_icrs[i], mag_v=catalog.mag_v[i], mag_hp=catalog.mag_hp[i],
+        b_v=catalog.b_v[i], v_i=catalog.v_i[i], mag_limit_v=catalog.mag_limit_v, epoch_jyear=catalog.epoch_jyear,
+        source=catalog.source, v_transform=catalog.v_transform, source_star_count=catalog.source_star_count))
+
+
+#: Hinted solvers made in this process, by (catalog checksum, hint centre, cone, FOV range); a batch with one
+#: hint builds its index once. At most :data:`HINT_CACHE_SIZE`, the oldest dropped first.
+_HINTED: dict[tuple[int, float, float, float, float, float], Solver] = {}
+HINT_CACHE_SIZE = 32
+
+
+def hinted_solver(catalog: Catalog, fov_range_deg: tuple[float, float], hint: SkyHint, cone_deg: float) -> Solver:
+    """A solver over the stars of ``catalog`` within ``cone_deg`` of the hint's centre, with a pattern index of
+    those stars for ``fov_range_deg`` (built in milliseconds; made once per process for each hint, cone and
+    range)."""
+    lo, hi = float(fov_range_deg[0]), float(fov_range_deg[1])
+    key = (catalog.payload_checksum, hint.ra_deg, hint.dec_deg, cone_deg, lo, hi)
+    s = _HINTED.get(key)
+    if s is None:
+        sub = catalog_subset(catalog, catalog.cone_ra_dec(hint.ra_deg, hint.dec_deg, math.radians(cone_deg)))
+        s = Solver(sub, PatternIndex.build(sub, lo, hi))
+        if len(_HINTED) >= HINT_CACHE_SIZE:
+            del _HINTED[next(iter(_HINTED))]
+        _HINTED[key] = s
+    return s
+
+
+def fov_from_scale(scale_arcsec_per_px: tuple[float, float], width_px: int) -> tuple[float, float]:
+    """Pixel-scale bounds (arcsec per pixel at the centre, low and high, as ``solve-field --scale-low/-high``) ->
+    the FOV estimate and its largest error, degrees across ``width_px``, for a pinhole
+    (``fov = 2 atan(W tan(s) / 2)``)."""
+    lo, hi = (float(v) for v in scale_arcsec_per_px)
+    for name, v in (("scale_low_arcsec_per_px", lo), ("scale_high_arcsec_per_px", hi)):
+        if not (math.isfinite(v) and 0.0 < v <= 3600.0):
+            raise InvalidParameterError(f"invalid {name} = {v!r}: must be a number in (0, 3600] arcsec/px")
+    if hi < lo:
+        raise InvalidParameterError(f"invalid pixel-scale bounds: scale_high_arcsec_per_px ({hi:g}) < "
+                                    f"scale_low_arcsec_per_px ({lo:g})")
+    fov = [math.degrees(2.0 * math.atan(width_px * math.tan(math.radians(s / 3600.0)) / 2.0)) for s in (lo, hi)]
+    return 0.5 * (fov[0] + fov[1]), 0.5 * (fov[1] - fov[0])
 
 
 def _as_camera(camera: Any) -> Camera | None:
@@ -307,15 +455,20 @@ class ImageSolution:
     frame_status : str
         The detector's status of the frame (``"ok"``, ``"no_stars"``, ``"saturated"``, ...).
     attempt : str
-        Which detection the centroids come from: ``"primary"``, ``"local_background"`` or ``"isolated"``.
+        Which detection the centroids come from: ``"primary"``, ``"local_background"`` or ``"isolated"``
+        (``"options"`` when :class:`~startrack.detection.DetectOptions` other than the defaults were given).
     detect_time_s, solve_time_s, total_time_s : float
         Wall-clock times: detection (every attempt), the solver (every attempt), and image read + detection +
-        solve.
+        solve (+ a hinted index's build).
     parity : int
         1, or -1 when the image solved only mirrored left-right (a diagonal mirror, a flipped FITS): then
         ``result`` (its attitude, its match pixels) is that of the mirrored image, whose pixel ``(x, y)`` is the
         image's ``(width_px - x, y)``; ``xy_px`` and :meth:`image_px` are in the image's own pixels, and
         :func:`wcs_header` with ``parity=-1`` maps the image's pixels.
+    hint : SkyHint or None
+        The sky hint searched with; a solution outside it is not :attr:`solved` (:attr:`status` ``outside_hint``).
+    detection : DetectOptions
+        The detection options used.
     """
 
     result: SolveResult
@@ -329,42 +482,92 @@ class ImageSolution:
     solve_time_s: float
     total_time_s: float
     parity: int = 1
+    hint: SkyHint | None = None
+    detection: DetectOptions = field(default_factory=DetectOptions)
+
+    @property
+    def hint_separation_deg(self) -> float | None:
+        """The angle from the hint's centre to the solved boresight, degrees (None without a hint or a solve)."""
+        r = self.result
+        if self.hint is None or not r.solved or r.ra_deg is None or r.dec_deg is None:
+            return None
+        return self.hint.separation_deg(r.ra_deg, r.dec_deg)
+
+    @property
+    def status(self) -> str:
+        """``result.status``, or ``"outside_hint"`` when the solver's solution lies farther than the hint's
+        radius from its centre (the attitude is kept in ``result`` so that a user sees where it was)."""
+        sep = self.hint_separation_deg
+        if sep is not None and self.hint is not None and sep > self.hint.radius_deg:
+            return "outside_hint"
+        return self.result.status
+
+    @property
+    def solved(self) -> bool:
+        """Whether the frame solved (inside the hint, when one was given)."""
+        return self.status == "solved"
 
     def image_px(self, xy_px: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Pixels of the solved frame (e.g. ``result.match_xy_px``), shape (N, 2) -> the image's own pixels."""
         return mirror_px(xy_px, self.width_px) if self.parity < 0 else np.asarray(xy_px, np.float64).reshape(-1, 2)
 
-    def wcs(self) -> Any:
+    def to_wcs(self) -> Any:
         """The solution as an ``astropy.wcs.WCS`` of the image's own pixels (:func:`wcs_header`; FITS pixel
-        coordinates, ours + 0.5). UsageError when not solved."""
+        coordinates, ours + 0.5). UsageError when not :attr:`solved`."""
         import warnings
 
         from astropy.wcs import WCS, FITSFixedWarning
 
+        if not self.solved:
+            raise UsageError(f"no WCS for an unsolved frame (status {self.status})")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FITSFixedWarning)
             return WCS(wcs_header(self.result, self.width_px, self.height_px, parity=self.parity))
 
+    #: The same as :meth:`to_wcs`.
+    wcs = to_wcs
+
     def pixel_to_sky(self, xy_px: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-        """Image pixels (N, 2), project convention -> (RA, Dec) in degrees, each (N,), through :meth:`wcs`."""
+        """Image pixels (N, 2), project convention -> (RA, Dec) in degrees, each (N,), through :meth:`to_wcs`."""
         xy = np.asarray(xy_px, np.float64).reshape(-1, 2) + 0.5
-        sky = self.wcs().all_pix2world(xy, 1)
+        sky = self.to_wcs().all_pix2world(xy, 1)
         return np.asarray(sky[:, 0]), np.asarray(sky[:, 1])
 
     def sky_to_pixel(self, ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """(RA, Dec) in degrees, each (N,) -> image pixels (N, 2), project convention, through :meth:`wcs`."""
+        """(RA, Dec) in degrees, each (N,) -> image pixels (N, 2), project convention, through :meth:`to_wcs`."""
         radec = np.column_stack([np.ravel(ra_deg), np.ravel(dec_deg)]).astype(np.float64)
-        return np.asarray(self.wcs().all_world2pix(radec, 1)) - 0.5
+        return np.asarray(self.to_wcs().all_world2pix(radec, 1)) - 0.5
 
     def rotation(self) -> Any:
         """``cam_from_icrs`` as a ``scipy.spatial.transform.Rotation`` (of the mirrored camera when ``parity`` is
-        -1). UsageError when not solved."""
+        -1). UsageError when not :attr:`solved`."""
         from scipy.spatial.transform import Rotation
 
         q = self.result.quaternion_xyzw
-        if q is None:
-            raise UsageError(f"no attitude for an unsolved frame (status {self.result.status})")
+        if q is None or not self.solved:
+            raise UsageError(f"no attitude for an unsolved frame (status {self.status})")
         return Rotation.from_quat(q)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The solution as a document of the JSON schema (:mod:`startrack.schema`, kind ``solve``): the
+        envelope, :func:`result_to_dict` with :attr:`status` and :attr:`solved`, match pixels in the image's own
+        pixels, the frame, the centroids (``stars``), the detection options, the hint. ``startrack solve --json``
+        prints this dict (with its per-input keys)."""
+        from startrack.schema import envelope
+
+        d = {**envelope("solve"), **result_to_dict(self.result)}
+        d["status"], d["solved"] = self.status, self.solved
+        if self.parity < 0:
+            for m, (x, _) in zip(d.get("matches", []), self.image_px(self.result.match_xy_px), strict=True):
+                m["x_px"] = float(x)
+        d.update(width_px=self.width_px, height_px=self.height_px, detect_time_s=self.detect_time_s,
+                 total_time_s=self.total_time_s, n_detections=len(self.xy_px), frame_status=self.frame_status,
+                 detection_attempt=self.attempt, parity=self.parity, detection=self.detection.to_dict(),
+                 hint=None if self.hint is None else self.hint.to_dict(),
+                 hint_separation_deg=self.hint_separation_deg,
+                 stars=[{"x_px": float(x), "y_px": float(y), "sigma_px": float(s)}
+                        for (x, y), s in zip(self.xy_px, self.sigma_px, strict=True)])
+        return d
 
 
 def mirror_px(xy_px: npt.ArrayLike, width_px: int) -> npt.NDArray[np.float64]:
@@ -382,12 +585,57 @@ def read_image(path: str | os.PathLike[str]) -> npt.NDArray[Any]:
     return _read(Path(path))
 
 
+#: One search stage: (FOV range, solver) pairs made on first use, so that a frame the first stage solves never
+#: loads the deeper catalog or the other indexes.
+_Stage = Callable[[], list[tuple[tuple[float, float], Solver]]]
+
+
+def _stages(ranges: list[tuple[float, float]], solver: Solver | None, catalog: Catalog | None,
+            hint: SkyHint | None, epoch_jyear: float | None, width_px: int, height_px: int) -> list[_Stage]:
+    """The searches of :func:`solve_image`: the given solver alone; else the first range alone, then the rest
+    together (one core call), each over the range's catalog (``catalog``, else :func:`range_catalog` at the
+    epoch), restricted to the hint's cone when there is one."""
+    if solver is not None:
+        return [lambda: [(ranges[0], solver)]]
+
+    def make(r: tuple[float, float]) -> Solver:
+        cat = catalog if catalog is not None else range_catalog(r, epoch_jyear)
+        if hint is not None:
+            cone = hint_cone_deg(hint, r[1], width_px, height_px)
+            if cone < 180.0:
+                return hinted_solver(cat, r, hint, cone)
+        if catalog is not None:
+            return _catalog_solver(catalog, r)
+        return default_solver(r, epoch_jyear)
+
+    stages: list[_Stage] = [lambda: [(ranges[0], make(ranges[0]))]]
+    if ranges[1:]:
+        stages.append(lambda: [(r, make(r)) for r in ranges[1:]])
+    return stages
+
+
+_CATALOG_SOLVERS: dict[tuple[int, float, float], Solver] = {}
+
+
+def _catalog_solver(catalog: Catalog, fov_range_deg: tuple[float, float]) -> Solver:
+    """:func:`solver_for_catalog`, made once per process for each catalog and range."""
+    key = (catalog.payload_checksum, float(fov_range_deg[0]), float(fov_range_deg[1]))
+    if key not in _CATALOG_SOLVERS:
+        _CATALOG_SOLVERS[key] = solver_for_catalog(catalog, fov_range_deg)
+    return _CATALOG_SOLVERS[key]
+
+
 def solve_image(
     image: str | os.PathLike[str] | npt.NDArray[Any],
     *,
     camera: Any = None,
     fov_deg: float | None = None,
     fov_max_error_deg: float = 0.0,
+    scale_arcsec_per_px: tuple[float, float] | None = None,
+    hint: SkyHint | None = None,
+    epoch_jyear: float | None = None,
+    catalog: Catalog | None = None,
+    detect_options: DetectOptions | None = None,
     max_centroids: int = DEFAULT_MAX_CENTROIDS,
     timeout_s: float | None = DEFAULT_TIMEOUT_S,
     gain_e_per_dn: float | None = None,
@@ -404,15 +652,31 @@ def solve_image(
     acquisition runs the same code. Algorithm: ``docs/identify.md``.
 
     Without a camera and FOV estimate, the :data:`SEARCH_RANGES_DEG` are searched in order (10-30 deg, then 4-10 deg
-    with the deeper V <= 9 catalog, then 30-45 deg), each over its whole range; with an FOV estimate or a camera,
-    the ranges that hold its FOV; ``timeout_s`` bounds them all together. ``solver`` (e.g.
-    :func:`solver_for_catalog`) replaces all of them. ``gain_e_per_dn`` (the sensor's gain) lets each star's sigma
-    include its own photon noise (without it the solver inflates its covariance by the fit's reduced chi-square).
-    ``mirror``: when nothing matches, search the left-right mirror too (``ImageSolution.parity`` says which solved).
+    with the deeper V <= 9 catalog, then 30-45 deg), each over its whole range; with an FOV estimate (``fov_deg``
+    and ``fov_max_error_deg``, or pixel-scale bounds ``scale_arcsec_per_px = (low, high)`` arcsec/px, as
+    solve-field's) or a camera, the ranges that hold its FOV; ``timeout_s`` bounds them all together.
+
+    ``hint`` (:class:`SkyHint`): only the catalog stars within the hint's radius plus the widest frame's
+    half-diagonal are searched (a small pattern index of them, built once per hint and range in a process), and a
+    solution whose boresight lies outside the radius is not :attr:`ImageSolution.solved`. ``epoch_jyear``: the
+    catalogs compiled at that epoch (proper motion; cached) instead of the shipped J2027.0. ``catalog`` (e.g. from
+    ``startrack catalog build``) replaces the shipped catalogs for every range; ``solver`` (e.g.
+    :func:`solver_for_catalog`) replaces all the searches. ``gain_e_per_dn`` (the sensor's gain) lets each star's
+    sigma include its own photon noise (without it the solver inflates its covariance by the fit's reduced
+    chi-square). ``detect_options`` (:class:`~startrack.detection.DetectOptions`, the options of
+    ``startrack detect``; its ``max_stars`` is the number of centroids): other than the defaults, the stars are
+    detected with them (:func:`startrack.detection.detect`, the same stars ``startrack detect`` lists) and solved
+    as a centroid list, without the core's retries. ``mirror``: when nothing matches, search the left-right mirror
+    too (``ImageSolution.parity`` says which solved).
     """
+    from startrack.detection import detect
     from startrack.io import load_image
 
     t0 = time.perf_counter()
+    if detect_options is None:
+        detect_options = DetectOptions(max_stars=int(max_centroids))
+    elif max_centroids != DEFAULT_MAX_CENTROIDS and max_centroids != detect_options.max_stars:
+        raise UsageError("give max_centroids or detect_options.max_stars, not both")
     saturation = None
     if isinstance(image, (str, os.PathLike)):
         loaded = load_image(Path(image))
@@ -425,57 +689,101 @@ def solve_image(
         raise InvalidParameterError(f"image must be 2-D (or RGB), got shape {data.shape}")
     h, w = data.shape
     cam = _as_camera(camera)
-    if cam is not None and fov_deg is not None:
-        raise UsageError("give either a camera or an FOV estimate, not both")
-    # The searches: the given solver alone, or the default ranges that hold the FOV (every range, in order, when it
-    # is not known). The first search runs alone so that the deeper catalog and the other indexes are built only
-    # for a frame the default range does not solve; the rest then run in one core call.
-    if solver is not None:
-        stages: list[list[Solver]] = [[solver]]
-    else:
-        ranges = _search_order(cam.fov_x_deg if cam is not None else fov_deg)
-        stages = [[default_solver(ranges[0])]] + ([[default_solver(r) for r in ranges[1:]]] if ranges[1:] else [])
+    if cam is not None and (fov_deg is not None or scale_arcsec_per_px is not None):
+        raise UsageError("give either a camera or an FOV estimate (fov_deg or scale_arcsec_per_px), not both")
+    if scale_arcsec_per_px is not None:
+        if fov_deg is not None:
+            raise UsageError("give fov_deg or scale_arcsec_per_px, not both")
+        fov_deg, fov_max_error_deg = fov_from_scale(scale_arcsec_per_px, int(w))
+    if catalog is not None and (solver is not None or epoch_jyear is not None):
+        raise UsageError("a catalog has its own epoch and replaces the shipped ones: give catalog alone "
+                         "(not with solver or epoch_jyear)")
+    if hint is not None and not isinstance(hint, SkyHint):
+        raise InvalidParameterError(f"hint must be a SkyHint, got {type(hint).__name__}")
+    fov = cam.fov_x_deg if cam is not None else fov_deg
+    stages = _stages(_search_order(fov), solver, catalog, hint, epoch_jyear, int(w), int(h))
     pixels = np.ascontiguousarray(data)
     t_start = time.perf_counter()
     times = [0.0, 0.0]  # detection, solver: every attempt
+    core_detects = detect_options.is_default
 
-    def search(px: npt.NDArray[Any]) -> Any:
-        """The stages in order on ``px`` until one does not end in no match, within one deadline for all."""
+    def budget() -> float | None:
+        return None if timeout_s is None else timeout_s - (time.perf_counter() - t_start)
+
+    def search_core(px: npt.NDArray[Any]) -> Any:
+        """The stages in order on ``px`` (the core detects) until one does not end in no match, within one
+        deadline for all."""
         out = None
         for stage in stages:
-            budget = None if timeout_s is None else timeout_s - (time.perf_counter() - t_start)
-            if budget is not None and budget <= 0.0 and out is not None:
+            left = budget()
+            if left is not None and left <= 0.0 and out is not None:
                 break
-            out = stage[0].solve_image(
+            searches = stage()
+            left = budget()
+            out = searches[0][1].solve_image(
                 px,
                 camera=cam,
                 fov_estimate_deg=None if fov_deg is None else float(fov_deg),  # None: blind, or a camera is given
                 fov_max_error_deg=float(fov_max_error_deg),
-                timeout_s=None if budget is None else max(budget, 0.0),
-                max_centroids=int(max_centroids),
+                timeout_s=None if left is None else max(left, 0.0),
+                max_centroids=detect_options.max_stars,
                 saturation_dn=saturation,
                 gain_e_per_dn=gain_e_per_dn,
-                also=stage[1:],
+                also=[s for _, s in searches[1:]],
             )
             times[0] += out.detect_time_s
             times[1] += out.result.solve_time_s
             if out.result.status != "no_match":
                 break
-        return out
+        return out.result, out.xy_px, out.sigma_px, out.frame_status, out.attempt
 
-    out = search(pixels)
+    det_t = time.perf_counter()
+    det = None if core_detects else detect(pixels, detect_options, gain_e_per_dn=gain_e_per_dn,
+                                           saturation_dn=saturation)
+    times[0] += time.perf_counter() - det_t
+
+    def search_centroids(xy: npt.NDArray[np.float64]) -> Any:
+        """The stages in order on the centroids ``xy`` of :func:`startrack.detection.detect` (each range as the
+        core searches it: the camera, the FOV estimate, else the range's middle +- half its width)."""
+        assert det is not None
+        res = None
+        for stage in stages:
+            left = budget()
+            if left is not None and left <= 0.0 and res is not None:
+                break
+            for (lo, hi), s in stage():
+                left = budget()
+                kw: dict[str, Any] = {"camera": cam} if cam is not None else {
+                    "width_px": int(w), "height_px": int(h),
+                    "fov_estimate_deg": 0.5 * (lo + hi) if fov_deg is None else float(fov_deg),
+                    "fov_max_error_deg": 0.5 * (hi - lo) if fov_deg is None else float(fov_max_error_deg)}
+                res = s.solve(xy, sigma_px=det.sigma_px, timeout_s=None if left is None else max(left, 0.0), **kw)
+                times[1] += res.solve_time_s
+                if res.status != "no_match":
+                    break
+            if res is not None and res.status != "no_match":
+                break
+        return res, xy, det.sigma_px, det.status, "options"
+
+    def search(mirrored: bool) -> Any:
+        if core_detects:
+            return search_core(np.ascontiguousarray(pixels[:, ::-1]) if mirrored else pixels)
+        assert det is not None
+        xy = np.asarray(det.xy_px, dtype=np.float64).reshape(-1, 2)
+        return search_centroids(mirror_px(xy, int(w)) if mirrored else xy)
+
+    res, xy, sigma, frame_status, attempt = search(False)
     parity = 1
-    if mirror and out.result.status == "no_match" and (timeout_s is None or time.perf_counter() - t_start < timeout_s):
+    if mirror and res.status == "no_match" and (timeout_s is None or time.perf_counter() - t_start < timeout_s):
         # Nothing matched: the same searches on the left-right mirror (the sky seen through a diagonal mirror, or
         # a FITS written bottom-up and read top-down, has the other handedness; no rotation maps it onto the sky).
-        m_out = search(np.ascontiguousarray(pixels[:, ::-1]))
-        if m_out.result.solved:
-            out, parity = m_out, -1
+        m = search(True)
+        if m[0].solved:
+            (res, xy, sigma, frame_status, attempt), parity = m, -1
     detect_s, solve_s = times
-    res = out.result
-    xy = mirror_px(out.xy_px, int(w)) if parity < 0 else out.xy_px
-    return ImageSolution(res, xy, out.sigma_px, int(w), int(h), out.frame_status, out.attempt,
-                         detect_s, solve_s, time.perf_counter() - t0, parity)
+    xy = mirror_px(xy, int(w)) if parity < 0 else np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    return ImageSolution(res, xy, np.asarray(sigma, dtype=np.float64), int(w), int(h), frame_status, attempt,
+                         detect_s, solve_s, time.perf_counter() - t0, parity, hint, detect_options)
 
 
 #: Largest SIP order :func:`wcs_header` tries, and the grid error (pixels) at which it stops raising the order.
@@ -523,8 +831,7 @@ def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any =
     assert q is not None and f is not None and ra is not None and dec is not None
     cam = _as_camera(camera)
     if cam is None:
-        cam = Camera(int(width_px), int(height_px), float(f), principal_point_px=(width_px / 2.0, height_px / 2.0),
-                     k1=float(result.distortion_k1 or 0.0))
+        cam = solved_camera(result, width_px, height_px)
     cx, cy = cam.principal_point_px
     rot = Rotation.from_quat(q)  # cam_from_icrs
     a, d = np.radians(ra), np.radians(dec)
@@ -594,28 +901,64 @@ def _mirrored_header(hdr: Header, width_px: int) -> Header:
     return out
 
 
-def save_overlay(
-    image: npt.NDArray[Any],
-    result: SolveResult,
-    path: str | os.PathLike[str],
-    xy_px: npt.NDArray[np.float64] | None = None,
-) -> None:
-    """Writes a PNG of the image (its own size, one PNG pixel per image pixel) with the detected centroids
-    ``xy_px`` (shape (N, 2), orange circles), the identified stars (green circles labelled with their HIP number)
-    and, when solved, the attitude and FOV as a title. Overwrites ``path`` (the CLI refuses an existing file)."""
-    from startrack.io.overlay import GREEN, ORANGE, Marks, write_overlay_png
+#: Most predicted catalog stars an overlay labels (the brightest; the legend says how many more are in the field).
+OVERLAY_MAX_PREDICTED = 150
 
+
+def save_overlay(image: npt.NDArray[Any], solution: ImageSolution, path: str | os.PathLike[str],
+                 catalog: Catalog | None = None, name: str = "", camera: Any = None) -> None:
+    """Writes a PNG of the image (:func:`startrack.io.overlay.write_overlay_png`: stretched, bounded size, legend,
+    boxed title) in its own pixels with the identified stars (green circles, labelled HIP), the detections the
+    solve did not match (orange circles) and, when solved, the catalog stars predicted in the field and not matched
+    (cyan squares labelled HIP; the brightest :data:`OVERLAY_MAX_PREDICTED`, the legend counts the rest), from
+    ``catalog`` or the catalog of the solved FOV (:func:`catalog_for_fov`), through ``camera`` (the one solved
+    with) or else :func:`solved_camera`. Overwrites ``path``."""
+    from startrack.io.overlay import CYAN, GREEN, ORANGE, Marks, write_overlay_png
+
+    res = solution.result
     marks = Marks()
-    if xy_px is not None and len(xy_px):
-        marks.add_circles(xy_px, 5.0, ORANGE)
-    if result.solved:
-        m = result.match_xy_px
-        marks.add_circles(m, 8.0, GREEN)
-        marks.labels.extend((float(x) + 9.0, float(y) + 3.0, f"HIP {hip}", GREEN)
-                            for (x, y), hip in zip(m, result.match_hip, strict=True))
-        marks.title = (f"RA {result.ra_deg:.4f}  Dec {result.dec_deg:.4f}  roll {result.roll_deg:.2f}  "
-                       f"FOV {result.fov_x_deg:.3f} x {result.fov_y_deg:.3f} deg  ({result.n_matches} stars)")
+    xy = solution.xy_px
+    matched = np.asarray(res.match_centroid_index, dtype=np.int64) if solution.solved else np.zeros(0, np.int64)
+    unmatched = np.setdiff1d(np.arange(len(xy)), matched)
+    marks.add_circles(xy[unmatched], 6.0, ORANGE)
+    n_pred = n_pred_drawn = 0
+    if solution.solved:
+        m_xy = solution.image_px(res.match_xy_px)
+        marks.add_circles(m_xy, 10.0, GREEN)
+        marks.add_labels(m_xy, [f"HIP {h}" for h in res.match_hip], GREEN)
+        cat = catalog if catalog is not None else catalog_for_fov(float(res.fov_x_deg or 0.0))
+        q = res.quaternion_xyzw
+        assert q is not None
+        cam = _as_camera(camera) or solved_camera(res, solution.width_px, solution.height_px)
+        field_stars = cat.stars_in_field(cam, q)
+        keep = ~np.isin(field_stars.hip, np.asarray(res.match_hip))
+        p_xy, p_hip = solution.image_px(field_stars.pixel_xy[keep]), field_stars.hip[keep]
+        n_pred, n_pred_drawn = len(p_hip), min(len(p_hip), OVERLAY_MAX_PREDICTED)
+        marks.add_squares(p_xy[:n_pred_drawn], 7.0, CYAN)
+        marks.add_labels(p_xy[:n_pred_drawn], [f"HIP {h}" for h in p_hip[:n_pred_drawn]], CYAN)
+        marks.title = [f"{name}  solved{'  (parity -1: mirrored)' if solution.parity < 0 else ''}",
+                       f"RA {res.ra_deg:.4f}  Dec {res.dec_deg:+.4f}  roll {res.roll_deg:.2f} deg",
+                       f"FOV {res.fov_x_deg:.3f} x {res.fov_y_deg:.3f} deg, {res.n_matches} stars, "
+                       f"RMS {res.rms_residual_arcsec:.1f} arcsec"]
+    else:
+        marks.title = [f"{name}  {solution.status}", f"{len(xy)} stars detected ({solution.attempt} detection), "
+                       f"frame {solution.frame_status}"]
+    marks.legend = [("circle", GREEN, f"identified star, HIP ({len(matched)})"),
+                    ("circle", ORANGE, f"detected, not identified ({len(unmatched)})")]
+    if solution.solved:
+        more = f"; {n_pred - n_pred_drawn} fainter not drawn" if n_pred > n_pred_drawn else ""
+        marks.legend.append(("square", CYAN, f"catalog star predicted, not identified ({n_pred_drawn}{more})"))
     write_overlay_png(path, image, marks)
+
+
+def solved_camera(result: SolveResult, width_px: int, height_px: int) -> Camera:
+    """The camera model of a solution without a given camera: a pinhole centred on the frame with the solved
+    focal length and, in FOV mode, the fitted radial ``distortion_k1``."""
+    f = result.focal_length_px
+    if f is None:
+        raise UsageError(f"no camera model for an unsolved frame (status {result.status})")
+    return Camera(int(width_px), int(height_px), float(f), principal_point_px=(width_px / 2.0, height_px / 2.0),
+                  k1=float(result.distortion_k1 or 0.0))
 
 
 def format_probability(p: float | None) -> str:
@@ -626,9 +969,12 @@ def format_probability(p: float | None) -> str:
 
 
 def result_to_dict(result: SolveResult) -> dict[str, Any]:
-    """A JSON-friendly summary of a result (degrees, arcsec, seconds)."""
+    """The keys of a solve in the JSON schema (:mod:`startrack.schema`, kind ``solve``; degrees, arcsec, seconds,
+    the attitude as ``cam_from_icrs_xyzw``), without the envelope: :meth:`ImageSolution.to_dict` and the command
+    line's documents add it."""
     d: dict[str, Any] = {
         "status": result.status,
+        "solved": result.solved,
         "candidates_tried": result.candidates_tried,
         "solve_time_s": result.solve_time_s,
     }
@@ -639,7 +985,7 @@ def result_to_dict(result: SolveResult) -> dict[str, Any]:
         assert q is not None and cov is not None and sig is not None
         d.update(
             {
-                "quaternion_xyzw": q.tolist(),
+                "cam_from_icrs_xyzw": q.tolist(),
                 "ra_deg": result.ra_deg,
                 "dec_deg": result.dec_deg,
                 "roll_deg": result.roll_deg,
@@ -684,11 +1030,15 @@ __all__ = [
     "DEFAULT_TIMEOUT_S",
     "CentroidList",
     "ImageSolution",
+    "SkyHint",
     "PatternIndex",
     "SolveResult",
     "Solver",
     "cache_dir",
+    "catalog_at",
+    "check_sky_hint",
     "default_solver",
+    "fov_from_scale",
     "format_probability",
     "load_index",
     "read_centroids_csv",

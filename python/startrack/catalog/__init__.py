@@ -55,8 +55,24 @@ def ra_dec_deg(v_icrs: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDAr
     return ra, dec
 
 
+def v_icrs_from_ra_dec_deg(ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Right ascension and declination, degrees (any matching shapes) -> ICRS unit vectors, shape (..., 3); the
+    inverse of :func:`ra_dec_deg`."""
+    ra, dec = np.radians(ra_deg), np.radians(dec_deg)
+    return np.stack([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)], axis=-1)
+
+
+def angle_between_deg(a: npt.ArrayLike, b: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """The angle between directions ``a`` and ``b`` (shape (..., 3), any length), degrees, by
+    ``atan2(|a x b|, a . b)`` (``docs/conventions.md``: ``acos`` loses arcseconds)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+
+
 __all__ = [
+    "angle_between_deg",
     "ra_dec_deg",
+    "v_icrs_from_ra_dec_deg",
     "DEFAULT_CATALOG_PATH",
     "DEFAULT_EPOCH_JYEAR",
     "DEFAULT_MAG_LIMIT_V",

@@ -1,25 +1,28 @@
 """``startrack detect IMAGE``: find the stars in an image file and print them (a table, or ``--json``).
 
 Reads FITS, TIFF, PNG, JPEG or BMP (colour is turned to grey, see :mod:`startrack.io.images`), runs
-:func:`startrack._core.detect_stars` and prints one line per star, brightest first: position (pixels, ``x`` =
+:func:`startrack.detection.detect` (the detection options of ``startrack solve`` too, with the same defaults, so both
+find the same stars: :mod:`startrack.cli.detect_options`) and prints one line per star, brightest first: position (pixels, ``x`` =
 column, ``y`` = row, top-left pixel centre at (0.5, 0.5)), flux (DN), 1-sigma position uncertainty (px), SNR and
-flags. ``--overlay OUT.png`` writes the image (contrast-stretched) with a circle around every star found and a
+flags; ``--json``: the document of ``docs/json-schema.md``. ``--overlay OUT.png`` writes the image (contrast-stretched) with a circle around every star found and a
 cross on every rejected candidate; an existing file is only replaced with ``--overwrite`` (or ``--force``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
 from startrack import _core
+from startrack.cli.detect_options import add_detect_options, detect_options_from
 from startrack.cli.sensor_options import add_sensor_options, camera_from, gain_from
+from startrack.detection import detect
 from startrack.errors import UsageError
 from startrack.io.images import load_image
+from startrack.schema import dumps, envelope
 from startrack.io.overlay import GREEN, RED, Marks, write_overlay_png
 
 _FLAG_NAMES = (
@@ -44,65 +47,49 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--overlay", type=Path, metavar="OUT.png", help="write a PNG marking found and rejected candidates")
     p.add_argument("--overwrite", "--force", dest="force", action="store_true", help="replace an existing --overlay file")
-    p.add_argument("--max-stars", type=int, default=100, metavar="N", help="most stars reported (default 100)")
-    p.add_argument("--k-sigma", type=float, default=5.0, metavar="K", help="threshold in noise sigmas (default 5)")
-    p.add_argument("--centroid", choices=("roi", "iwc", "fit"), default="iwc", help="centroid estimator (default iwc)")
-    p.add_argument(
-        "--local-background",
-        type=int,
-        default=64,
-        metavar="CELL_PX",
-        help="cell size of the local background and noise map, pixels (default 64; 0 = one global background)",
-    )
-    p.add_argument("--psf-sigma-px", type=float, default=None, metavar="S", help="known PSF Gaussian sigma, pixels")
+    add_detect_options(p)
     add_sensor_options(p)
     p.set_defaults(run=run)
 
 
-def write_overlay(path: Path, pixels: np.ndarray, det: _core.Detections) -> None:
-    """Writes ``pixels`` as a PNG with green circles on the stars and red crosses on rejected candidates."""
+def write_overlay(path: Path, pixels: np.ndarray, det: _core.Detections, name: str = "") -> None:
+    """Writes ``pixels`` as a PNG (:func:`startrack.io.overlay.write_overlay_png`) with green circles on the stars,
+    red crosses on rejected candidates, a legend with their counts and a title."""
     marks = Marks()
     psf = np.nan_to_num(det.psf_sigma_px, nan=1.0)
-    marks.add_circles(np.column_stack([det.x_px, det.y_px]), np.maximum(5.0, 3.0 * psf), GREEN)
+    marks.add_circles(det.xy_px, np.maximum(6.0, 3.0 * psf), GREEN)
     marks.crosses.extend((float(x), float(y), RED) for x, y in zip(det.rejected_x_px, det.rejected_y_px))
+    marks.title = [f"{name}  {pixels.shape[1]} x {pixels.shape[0]} px, status {det.status}",
+                   f"{len(det)} stars, threshold {det.threshold_dn:.1f} DN ({det.k_sigma_used:g} sigma)"]
+    marks.legend = [("circle", GREEN, f"star found ({len(det)})"),
+                    ("cross", RED, f"candidate rejected ({len(det.rejected_x_px)})")]
     write_overlay_png(path, pixels, marks)
 
 
 def run(args: argparse.Namespace) -> int:
     if args.overlay is not None and args.overlay.exists() and not args.force:
         raise UsageError(f"{args.overlay} exists; not overwritten (--overwrite replaces it)")
-    if not (args.local_background == 0 or 8 <= args.local_background <= 1 << 20):
-        raise UsageError(f"--local-background must be 0 (off) or a cell of 8..=1048576 px, got {args.local_background}")
-    if not 1 <= args.max_stars <= 1_000_000:
-        raise UsageError(f"--max-stars must be an integer in 1..=1000000, got {args.max_stars}")
-
+    options = detect_options_from(args)
     gain = gain_from(args, camera_from(args.camera))
     img = load_image(args.image)
     t0 = time.perf_counter()
-    det = _core.detect_stars(
-        img.pixels,
-        k_sigma=args.k_sigma,
-        max_stars=args.max_stars,
-        centroid=args.centroid,
-        local_background_cell_px=args.local_background or None,
-        psf_sigma_px=args.psf_sigma_px,
-        gain_e_per_dn=gain,
-        saturation_dn=img.saturation_dn,
-    )
-    elapsed_ms = (time.perf_counter() - t0) * 1e3
+    det = detect(img.pixels, options, gain_e_per_dn=gain, saturation_dn=img.saturation_dn)
+    detect_time_s = time.perf_counter() - t0
     rows, cols = img.pixels.shape
     if args.json:
         out = {
-            "image": str(args.image),
+            **envelope("detect"),
+            "input": str(args.image),
             "width_px": cols,
             "height_px": rows,
             "channels": img.channels,
-            "centroid": args.centroid,
+            "detection": options.to_dict(),
+            "gain_e_per_dn": gain,
             "status": det.status,
             "background_dn": det.background_dn,
             "sigma_dn": det.sigma_dn,
             "threshold_dn": det.threshold_dn,
-            "elapsed_ms": elapsed_ms,
+            "detect_time_s": detect_time_s,
             "stars": [
                 {
                     "x_px": float(x),
@@ -120,11 +107,11 @@ def run(args: argparse.Namespace) -> int:
             ],
             "rejected_counts": det.rejected_counts,
         }
-        print(json.dumps(out, indent=2, allow_nan=True))
+        print(dumps(out, indent=2))
     else:
         print(f"{args.image}: {cols} x {rows} px, status {det.status}, {len(det)} stars "
               f"(background {det.background_dn:.2f} DN, sigma {det.sigma_dn:.2f} DN, threshold {det.threshold_dn:.2f} DN, "
-              f"{elapsed_ms:.1f} ms)")
+              f"{detect_time_s * 1e3:.1f} ms)")
         if len(det):
             print(f"{'#':>4} {'x_px':>10} {'y_px':>10} {'flux_dn':>12} {'sigma_px':>9} {'snr':>8}  flags")
             for k, (x, y, f, s, n, fl) in enumerate(zip(det.x_px, det.y_px, det.flux_dn, det.sigma_px, det.snr, det.flags)):
@@ -133,5 +120,5 @@ def run(args: argparse.Namespace) -> int:
         if counts:
             print("rejected: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     if args.overlay is not None:
-        write_overlay(args.overlay, img.pixels, det)
+        write_overlay(args.overlay, img.pixels, det, args.image.name)
     return 0
