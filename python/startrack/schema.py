@@ -43,6 +43,7 @@ DIMENSIONLESS = frozenset({
     "hip", "centroid_index", "candidates_tried", "patterns_tried", "parity", "false_match_probability",
     "distortion_k1", "distortion_k1_sigma", "snr", "k_sigma", "max_stars", "channels", "seed",
     "fixed_pattern_seed", "chi2_reduced", "mag_v", "mag_limit_v", "frames", "catalog_index", "b_v",
+    "cam_from_icrs_xyzw", "relative_humidity",
 })
 
 #: Every object: key -> type. Types: ``str``, ``bool``, ``int``, ``float``, ``number`` (int or float), ``any``

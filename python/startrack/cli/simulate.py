@@ -2,7 +2,7 @@
 
 ``startrack simulate (--ra-deg RA --dec-deg DEC [--roll-deg R] | --random) [--seed N] [--camera FILE]
 [--catalog FILE] [--exposure-s S] [--rate-deg-s WX WY WZ] [--mag-limit M] [--no-hot-pixels] [--no-cosmic-rays]
-[--fixed-pattern-seed N] -o OUT.(fits|png|tif|tiff|npy) [--overwrite]``
+[--fixed-pattern-seed N] -o OUT.(fits|png|tif|tiff|npy) [--overwrite] [--json]``
 
 The image format follows the suffix; the truth goes to ``OUT.truth.json`` (``docs/simulator.md``). ``--random``
 draws a uniformly distributed attitude from ``--seed``. ``--rate-deg-s`` is the body rate in the camera frame
@@ -28,7 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--seed", type=int, default=0, help="noise seed (and --random attitude seed), default 0")
     p.add_argument("--fixed-pattern-seed", type=int, default=0, help="sensor fixed-pattern seed, default 0")
     p.add_argument("--camera", type=Path, default=None, metavar="FILE",
-                   help="camera description (TOML with [detector], docs/camera.md); default: the built-in camera")
+                   help="camera description (TOML with [detector], docs/camera.md), or 'default' (the built-in "
+                        "camera, the default)")
     p.add_argument("--catalog", type=Path, default=None, metavar="FILE",
                    help="onboard catalog (.stcat); default: the shipped catalog")
     p.add_argument("--exposure-s", type=float, default=None, help="exposure, s (default: the camera file's)")
@@ -42,6 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
                    help="output image: .fits, .fit, .fts, .png, .tif, .tiff or .npy")
     p.add_argument("--overwrite", "--force", dest="force", action="store_true", help="replace existing output files")
+    p.add_argument("--json", action="store_true", help="print a JSON summary (docs/json-schema.md) instead of text")
     p.set_defaults(run=run)
 
 
@@ -94,13 +96,37 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"{p} exists (--overwrite or --force replaces it)")
     q = _attitude(args)
     catalog = load_catalog(args.catalog)
-    fs = FrameSimulator(args.camera, exposure_s=args.exposure_s, catalog=catalog, mag_limit_v=args.mag_limit,
+    fs = FrameSimulator(None if args.camera is None or str(args.camera) == "default" else args.camera,
+                        exposure_s=args.exposure_s, catalog=catalog, mag_limit_v=args.mag_limit,
                         hot_pixels=args.hot_pixels, cosmic_rays=args.cosmic_rays,
                         fixed_pattern_seed=args.fixed_pattern_seed)
     frame = fs.render(q, seed=args.seed, rate_cam_rad_s=rate)
     written = write_frame(frame, args.output, force=args.force)
-    print(summary(frame, str(written.image_path), str(written.truth_path), fmt))
+    if args.json:
+        from startrack.schema import dumps
+
+        print(dumps(summary_document(frame, str(written.image_path), str(written.truth_path)), indent=2))
+    else:
+        print(summary(frame, str(written.image_path), str(written.truth_path), fmt))
     return 0
+
+
+def summary_document(frame: object, image_path: str, truth_file: str) -> dict[str, object]:
+    """The simulated frame's summary as a document of the JSON schema (kind ``simulate``); the full truth is the
+    sidecar ``truth_file`` (``docs/simulator.md``)."""
+    from startrack.schema import envelope
+    from startrack.simulate import SimulatedFrame
+
+    assert isinstance(frame, SimulatedFrame)
+    t, c = frame.truth, frame.camera
+    h, w = frame.image.shape
+    return {**envelope("simulate"), "image": image_path, "truth": truth_file, "width_px": int(w), "height_px": int(h),
+            "cam_from_icrs_xyzw": [float(v) for v in frame.cam_from_icrs_xyzw], "ra_deg": float(frame.ra_deg),
+            "dec_deg": float(frame.dec_deg), "roll_deg": float(frame.roll_deg), "fov_x_deg": float(c.fov_x_deg),
+            "fov_y_deg": float(c.fov_y_deg), "exposure_s": float(frame.exposure_s), "seed": int(frame.seed),
+            "fixed_pattern_seed": int(frame.fixed_pattern_seed),
+            "catalog_epoch_jyear": float(frame.catalog_epoch_jyear), "n_stars": int(t.n_stars),
+            "n_hot_pixels": int(t.hot_pixels.shape[0]), "n_hits": int(t.hits.shape[0])}
 
 
 def summary(frame: object, image_path: str, truth_file: str, fmt: str) -> str:

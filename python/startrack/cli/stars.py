@@ -2,13 +2,13 @@
 
 ``startrack stars --ra-deg 83.8 --dec-deg -5.4 --roll-deg 0 [--camera cam.toml] [--mag-limit 6] [--json]``
 lists, brightest first, every catalog star the camera images on its sensor with its HIP id, V magnitude, pixel
-position ``(x, y)`` (column, row; top-left pixel centre at (0.5, 0.5)) and ICRS RA/Dec.
+position ``(x, y)`` (column, row; top-left pixel centre at (0.5, 0.5)) and ICRS RA/Dec; ``--json``: the document
+of ``docs/json-schema.md``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -22,7 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--roll-deg", type=float, default=0.0,
                    help="roll: celestial north from image up, counter-clockwise, deg (default 0)")
     p.add_argument("--camera", type=Path, default=None, metavar="FILE",
-                   help="camera description (TOML, docs/camera.md); default: the built-in camera")
+                   help="camera description (TOML, docs/camera.md), or 'default' (the built-in camera, the default)")
     p.add_argument("--catalog", type=Path, default=None, metavar="FILE",
                    help="onboard catalog file; default: the shipped Hipparcos catalog")
     p.add_argument("--mag-limit", type=float, default=None, metavar="M", help="list only stars with V <= M")
@@ -32,16 +32,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def run(args: argparse.Namespace) -> int:
     from startrack import quaternion_from_pointing
-    from startrack.camera import default_camera, load_camera
+    from startrack.camera import default_camera
+    from startrack.cli.sensor_options import camera_from
     from startrack.catalog import load_catalog, ra_dec_deg
     from startrack.errors import UsageError
+    from startrack.schema import dumps, envelope
 
     for name, value in (("--ra-deg", args.ra_deg), ("--dec-deg", args.dec_deg), ("--roll-deg", args.roll_deg)):
         if not math.isfinite(value):
             raise UsageError(f"{name} must be a finite number, got {value}")
     if not -90.0 <= args.dec_deg <= 90.0:
         raise UsageError(f"--dec-deg must be within -90..90, got {args.dec_deg}")
-    desc = default_camera() if args.camera is None else load_camera(args.camera)
+    desc = default_camera() if args.camera is None else camera_from(args.camera)
     catalog = load_catalog(args.catalog)
     q = quaternion_from_pointing(args.ra_deg, args.dec_deg, args.roll_deg)
     field = catalog.stars_in_field(desc.camera, q, mag_limit_v=args.mag_limit)
@@ -49,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     ra_deg, dec_deg = ra_dec_deg(v_icrs)
     if args.json:
         doc = {
-            "pointing": {"ra_deg": args.ra_deg, "dec_deg": args.dec_deg, "roll_deg": args.roll_deg},
+            **envelope("stars"),
+            "ra_deg": args.ra_deg, "dec_deg": args.dec_deg, "roll_deg": args.roll_deg,
             "cam_from_icrs_xyzw": q.tolist(),
             "camera": {"width_px": desc.camera.width_px, "height_px": desc.camera.height_px,
                        "fov_x_deg": desc.camera.fov_x_deg, "fov_y_deg": desc.camera.fov_y_deg},
@@ -59,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                 for h, m, xy, r, d in zip(field.hip, field.mag_v, field.pixel_xy, ra_deg, dec_deg, strict=True)
             ],
         }
-        print(json.dumps(doc, indent=2))
+        print(dumps(doc, indent=2))
         return 0
     cam = desc.camera
     print(f"pointing RA {args.ra_deg:.4f} deg, Dec {args.dec_deg:+.4f} deg, roll {args.roll_deg:.4f} deg; "

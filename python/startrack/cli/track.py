@@ -3,23 +3,24 @@
 ``startrack track FOLDER [--prior RA,DEC,ROLL] [--interval-s DT]`` reads the images of FOLDER in name order
 (FITS, TIFF, PNG, JPEG, BMP, ``.npy``); times are ``k * DT``. ``startrack track --scenario zenith|mount|slew``
 simulates the series (:mod:`startrack.sequences`). Output: ``-o series.csv`` or ``-o series.json`` (the JSON has
-the parameters and the statistics too), ``--plot OUT.png`` (Figs. 19/21 style). Existing outputs are kept
-unless ``--overwrite`` (or ``--force``). A progress bar is drawn on stderr (plain text).
+the parameters and the statistics too; ``--json`` prints it: ``docs/json-schema.md``), ``--plot OUT.png`` (Figs.
+19/21 style). Existing outputs are kept unless ``--overwrite`` (or ``--force``). A progress bar is drawn on stderr
+when it is a terminal (not with ``--json``).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from startrack.cli.progress import Progress, progress_for
 from startrack.cli.sensor_options import add_sensor_options, camera_from, gain_from
 from startrack.errors import ImageFileError, InvalidParameterError
+from startrack.schema import dumps, envelope
 
 IMAGE_SUFFIXES = (".fits", ".fit", ".fts", ".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".npy")
 
@@ -41,27 +42,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--temperature-c", type=float, default=None, help="air temperature for refraction")
     add_sensor_options(p)
     p.add_argument("-o", "--output", type=Path, default=None, metavar="SERIES.csv|.json", help="attitude series")
+    p.add_argument("--json", action="store_true",
+                   help="print the series as JSON (the document of -o SERIES.json) instead of the text summary")
     p.add_argument("--plot", type=Path, default=None, metavar="OUT.png", help="RA/Dec/roll plot")
     p.add_argument("--overwrite", "--force", dest="force", action="store_true", help="replace existing output files")
     p.set_defaults(run=run)
-
-
-class _Progress:
-    """A plain-text progress bar on stderr."""
-
-    def __init__(self, width: int = 40) -> None:
-        self.width = width
-        self.last = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        filled = self.width * done // max(total, 1)
-        if filled == self.last and done != total:
-            return
-        self.last = filled
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total}")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
@@ -99,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             kw[name] = getattr(args, name)
     if args.interval_s is not None:
         kw["frame_interval_s"] = args.interval_s
-    progress = _Progress()
+    progress = progress_for(args.json, 2)
     if args.scenario is not None:
         if args.prior is not None:
             ra, dec, roll = _prior(args.prior)
@@ -110,10 +95,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         series = _track_folder(args, kw, progress)
     st = series.stats
-    print(f"{st.n_valid}/{st.n_frames} valid; RMS Dec {st.rms_dec_arcsec:.2f}\", roll {st.rms_roll_arcsec:.2f}\", "
-          f"RA (drift {st.ra_rate_deg_s * 3600:.3f}\"/s removed) {st.rms_ra_arcsec:.2f}\" "
-          f"({st.rms_ra_cosdec_arcsec:.2f}\" on sky); about a line in time: Dec {st.rms_dec_detrended_arcsec:.2f}\", "
-          f"roll {st.rms_roll_detrended_arcsec:.2f}\"")
+    if args.json:
+        print(dumps(series_document(series)))
+    else:
+        print(f"{st.n_valid}/{st.n_frames} valid; RMS Dec {st.rms_dec_arcsec:.2f}\", roll {st.rms_roll_arcsec:.2f}\", "
+              f"RA (drift {st.ra_rate_deg_s * 3600:.3f}\"/s removed) {st.rms_ra_arcsec:.2f}\" "
+              f"({st.rms_ra_cosdec_arcsec:.2f}\" on sky); about a line in time: Dec {st.rms_dec_detrended_arcsec:.2f}\", "
+              f"roll {st.rms_roll_detrended_arcsec:.2f}\"")
     if args.output is not None:
         _write(series, args.output)
     if args.plot is not None:
@@ -121,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Progress) -> object:
+def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: Progress) -> object:
     from startrack import sequences
     from startrack._core import quaternion_from_pointing
     from startrack.camera import default_camera
@@ -167,12 +155,27 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: _Pr
     return sequences.track_frames(tracker, params, image, None, progress=progress)
 
 
+def series_document(series: object) -> dict[str, object]:
+    """The series as a document of the JSON schema (kind ``track``): parameters, statistics and one object per
+    frame (the attitude as ``cam_from_icrs_xyzw``, the 1-sigma as ``sigma_cam_arcsec``)."""
+    frames = []
+    for r in series.rows():  # type: ignore[attr-defined]
+        frames.append({
+            "time_s": r["time_s"], "state": r["state"], "valid": r["valid"],
+            "cam_from_icrs_xyzw": [r["qx"], r["qy"], r["qz"], r["qw"]],
+            "ra_deg": r["ra_deg"], "dec_deg": r["dec_deg"], "roll_deg": r["roll_deg"],
+            "sigma_cam_arcsec": [r["sigma_x_arcsec"], r["sigma_y_arcsec"], r["sigma_roll_arcsec"]],
+            "n_matched": r["n_matched"], "true_ra_deg": r["true_ra_deg"], "true_dec_deg": r["true_dec_deg"],
+            "true_roll_deg": r["true_roll_deg"],
+        })
+    return {**envelope("track"), **series.summary(), "frames": frames}  # type: ignore[attr-defined]
+
+
 def _write(series: object, path: Path) -> None:
-    rows = series.rows()  # type: ignore[attr-defined]
     if path.suffix.lower() == ".json":
-        doc = {**series.summary(), "frames": rows}  # type: ignore[attr-defined]
-        path.write_text(json.dumps(doc, indent=1, allow_nan=True))
+        path.write_text(dumps(series_document(series), indent=1))
     else:
+        rows = series.rows()  # type: ignore[attr-defined]
         with path.open("w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
             w.writeheader()
