@@ -116,3 +116,14 @@ def test_camera_and_gain_on_every_frame_command(frames: Path, capsys: pytest.Cap
 
     err = Rotation.from_quat(sol["cam_from_icrs_xyzw"]) * Rotation.from_quat(truth["attitude"]["cam_from_icrs_xyzw"]).inv()
     assert np.degrees(np.linalg.norm(err.as_rotvec())) * 3600 < 60
+
+
+def test_the_docs_page_lists_every_object_and_key_of_the_schema() -> None:
+    from startrack.schema import OBJECTS
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "json-schema.md").read_text()
+    for name, spec in OBJECTS.items():
+        row = next((line for line in page.splitlines() if line.startswith(f"| `{name}` |")), None)
+        assert row is not None, f"docs/json-schema.md has no row for {name}"
+        for key, typ in spec.items():
+            assert f"`{key}` {typ}" in row, f"docs/json-schema.md: {name}.{key} ({typ}) missing or different"
