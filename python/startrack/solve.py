@@ -735,6 +735,7 @@ def solve_image(
             times[1] += out.result.solve_time_s
             if out.result.status != "no_match":
                 break
+        assert out is not None
         return out.result, out.xy_px, out.sigma_px, out.frame_status, out.attempt
 
     det_t = time.perf_counter()
