@@ -35,6 +35,12 @@ CORR_COLUMNS = ("x_px", "y_px", "hip", "ra_deg", "dec_deg", "mag_v", "residual_a
 _GLOB_CHARS = set("*?[")
 
 
+def real_path(p: Path) -> Path:
+    """``p`` with its symbolic links resolved, for comparing paths; unlike ``Path.resolve`` (a RuntimeError on
+    Python 3.11) a symlink loop stays as it is, and the caller reports it as a missing file."""
+    return Path(os.path.realpath(p))
+
+
 def expand_inputs(args: list[Path]) -> list[Path]:
     """Files, directories (their image files, sorted) and glob patterns (sorted matches) -> input files, in order,
     each once. A name that is none of these stays as given (the caller reports it missing); a directory or pattern
@@ -53,7 +59,7 @@ def expand_inputs(args: list[Path]) -> list[Path]:
         else:
             found = [a]
         for f in found:
-            key = f.resolve()
+            key = real_path(f)
             if key not in seen:
                 seen.add(key)
                 out.append(f)
@@ -90,10 +96,10 @@ def plan_outputs(inputs: list[Path], requested: dict[str, str | None], out_dir: 
     written: dict[Path, Path] = {}
     for kind, ps in paths.items():
         for src, dst in zip(inputs, ps, strict=True):
-            key = dst.resolve()
+            key = real_path(dst)
             if key in written:
                 raise UsageError(f"{written[key]} and {src} would both write {dst}; use --out-dir or rename one")
-            if key == src.resolve():
+            if key == real_path(src):
                 raise UsageError(f"--{kind} would replace the input {src}")
             written[key] = src
     return OutputPlan(paths=paths, overwrite=overwrite)

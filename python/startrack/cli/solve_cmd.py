@@ -163,6 +163,7 @@ def read_hints_csv(path: Path, inputs: list[Path]) -> dict[Path, tuple[float, fl
     """The hints of ``--hints FILE.csv`` (columns ``file, ra_deg, dec_deg, radius_deg``; ``#`` comments) by input:
     a row's ``file`` is an input's path as given, the same file, or its name when only one input has that name.
     UsageError naming the file, the line and the column for a bad row, or a row that matches no input."""
+    from startrack.cli.batch import real_path
     from startrack.errors import InvalidParameterError, UsageError
     from startrack.solve import check_sky_hint
 
@@ -179,7 +180,7 @@ def read_hints_csv(path: Path, inputs: list[Path]) -> dict[Path, tuple[float, fl
     if missing:
         raise UsageError(f"--hints {path}: missing column {missing[0]!r} (needs {', '.join(need)}; header: "
                          f"{', '.join(header) or 'none'})")
-    by_resolved = {p.resolve(): p for p in inputs}
+    by_resolved = {real_path(p): p for p in inputs}
     by_name: dict[str, list[Path]] = {}
     for p in inputs:
         by_name.setdefault(p.name, []).append(p)
@@ -193,7 +194,7 @@ def read_hints_csv(path: Path, inputs: list[Path]) -> dict[Path, tuple[float, fl
         except InvalidParameterError as e:
             raise UsageError(f"--hints {path}: line {k}: {e}") from None
         f = Path(row["file"])
-        target = by_resolved.get(f.resolve())
+        target = by_resolved.get(real_path(f))
         if target is None:
             named = by_name.get(f.name, [])
             if len(named) > 1:
