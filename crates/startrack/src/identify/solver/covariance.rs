@@ -1,0 +1,158 @@
+//! The covariances of step 7 (solver module docs): the posterior factor the fit's own residuals put on a
+//! covariance, the attitude block of the joint (rotation, `F`, `k1`) fit of FOV mode, the 1-sigma of the
+//! estimated optics, and the share of a star that alone holds an axis.
+//!
+//! Reads only: the final matches (`Solver::match_of` into `Solver::field`) and `Solver::k1`; writes nothing.
+
+use nalgebra::{Matrix3, UnitQuaternion};
+
+use super::frame::Frame;
+use super::model::radial_ray;
+use super::{MatchedStar, OpticsSigma, SolveParams, Solver};
+use crate::attitude::variance_factor;
+use crate::catalog::Catalog;
+use crate::units::angle_between;
+
+/// Degrees of freedom given to per-star sigmas from the caller when the fit's residuals rescale the covariance
+/// (see `posterior_factor`).
+pub const SIGMA_PRIOR_DOF: f64 = 10.0;
+
+/// The factor the fit's own residuals put on a covariance (`chi2` over `nu` degrees of freedom): with no per-star
+/// sigmas given (the default is a placeholder) the a-posteriori variance factor both ways
+/// ([`variance_factor`] without a prior); with sigmas from a noise model, that factor against a prior of
+/// [`SIGMA_PRIOR_DOF`], but never below 1. Never shrinking measured sigmas matters because their errors are not
+/// uniform: on simulated frames detection's sigmas are right for bright stars and conservative for faint ones, so a
+/// fit dominated by faint stars has a chi-square below 1, and shrinking the covariance by it made the bright stars,
+/// which carry the attitude, look better than they are (nominal frames: attitude error / sigma RMS 1.35 both ways,
+/// 1.07 with the floor; docs/trust.md, section 4).
+/// NaN or not positive: 1.
+pub(super) fn posterior_factor(chi2: f64, nu: f64, sigma_given: bool) -> f64 {
+    let f =
+        if sigma_given { variance_factor(chi2, nu, SIGMA_PRIOR_DOF).max(1.0) } else { variance_factor(chi2, nu, 0.0) };
+    if f.is_finite() && f > 0.0 { f } else { 1.0 }
+}
+
+/// A refined solution as its last checks see it (`single_star_covariance`, `Solver::halves_agree`).
+#[derive(Clone, Copy)]
+pub(super) struct Refined<'a> {
+    pub(super) catalog: &'a Catalog,
+    pub(super) matches: &'a [MatchedStar],
+    pub(super) q: &'a UnitQuaternion<f64>,
+    pub(super) cov: &'a Matrix3<f64>,
+    pub(super) sigma_px: Option<&'a [f64]>,
+    pub(super) params: &'a SolveParams,
+    /// Focal length, pixels.
+    pub(super) f: f64,
+}
+
+/// The covariance a solution has if its most influential star were a false match: when leaving one star out
+/// grows the variance about some axis more than [`LEVERAGE_RATIO`] times (the roll of a cluster plus one outer
+/// star, a field with one star on the far side), the reported covariance gains that star's share,
+/// `cov + s (P_-i - P)` (`P` QUEST's information inverse, `P_-i` without star `i`, `s` the posterior scale
+/// `tr cov / tr P`); a star without which the attitude is not determined at all makes it infinite. The sigma gate
+/// then refuses what rests on one star alone; a solution whose every axis is held by several stars is unchanged.
+pub(super) fn single_star_covariance(r: &Refined<'_>) -> Matrix3<f64> {
+    let Refined { catalog, matches, q, cov, sigma_px, params, f } = *r;
+    let part = |m: &MatchedStar| -> Matrix3<f64> {
+        let b = q * catalog.v_icrs()[m.catalog_index];
+        let w = (f / sigma_px.map_or(params.default_sigma_px, |v| v[m.centroid_index])).powi(2);
+        (Matrix3::identity() - b * b.transpose()) * w
+    };
+    let info: Matrix3<f64> = matches.iter().map(part).sum();
+    let Some(p) = info.try_inverse() else { return *cov };
+    let scale = cov.trace() / p.trace();
+    let (mut worst, mut worst_p) = (1.0f64, None);
+    for m in matches {
+        let Some(p_i) = (info - part(m)).try_inverse().filter(|p_i| p_i.iter().all(|v| v.is_finite())) else {
+            return Matrix3::from_element(f64::INFINITY);
+        };
+        let growth = (0..3).map(|k| p_i[(k, k)] / p[(k, k)]).fold(0.0f64, f64::max);
+        if growth > worst {
+            worst = growth;
+            worst_p = Some(p_i);
+        }
+    }
+    match worst_p {
+        Some(p_i) if worst > LEVERAGE_RATIO && scale.is_finite() => cov + (p_i - p) * scale,
+        _ => *cov,
+    }
+}
+
+/// See `single_star_covariance`: a variance that grows more than this when one star is left out (its sigma
+/// doubles) makes that star's share part of the reported covariance.
+pub const LEVERAGE_RATIO: f64 = 4.0;
+
+impl Solver {
+    /// The attitude covariance (camera frame, rad^2) of the final FOV-mode fit: the `w` block of the inverse of the
+    /// weighted normal matrix in `(w, F, k1)` (`k1` only when kept), times `posterior_factor` of the weighted
+    /// residuals. `None` when singular or without spare degrees of freedom.
+    pub(super) fn joint_attitude_covariance(
+        &self,
+        xy: &[[f64; 2]],
+        frame: &Frame,
+        f: f64,
+        sigma_px: Option<&[f64]>,
+        params: &SolveParams,
+    ) -> Option<Matrix3<f64>> {
+        let with_k1 = self.k1 != 0.0;
+        let weight = |c: usize| sigma_px.map_or(params.default_sigma_px, |v| v[c]).powi(-2);
+        let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1, weight);
+        if !with_k1 {
+            jtj[(4, 4)] = 1.0; // pinned: no k1 column
+        }
+        let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
+        let n_par = if with_k1 { 5 } else { 4 };
+        let inv = (n_obs > n_par).then(|| jtj.try_inverse()).flatten()?;
+        let factor = posterior_factor(chi2, (n_obs - n_par) as f64, sigma_px.is_some());
+        let p: Matrix3<f64> = inv.fixed_view::<3, 3>(0, 0).into();
+        (factor.is_finite() && factor > 0.0 && p.iter().all(|v| v.is_finite())).then(|| p * factor)
+    }
+
+    /// [`OpticsSigma`] of the final FOV-mode fit at `(f, self.k1)` over the final matches (`self.field` projected at
+    /// the final attitude).
+    pub(super) fn optics_sigma(&self, xy: &[[f64; 2]], frame: &Frame, f: f64) -> OpticsSigma {
+        let with_k1 = self.k1 != 0.0;
+        let (mut jtj, _, chi2) = self.normal_equations(xy, frame.center, f, self.k1, with_k1, |_| 1.0);
+        let n_obs = 2 * self.match_of.iter().filter(|&&s| s != usize::MAX).count();
+        let n_par = if with_k1 { 5 } else { 4 };
+        if !with_k1 {
+            jtj[(4, 4)] = 1.0; // pinned: no k1 column
+        }
+        let Some(inv) = (n_obs > n_par).then(|| jtj.try_inverse()).flatten() else {
+            return OpticsSigma::default();
+        };
+        let cov = inv * (chi2 / (n_obs - n_par) as f64);
+        let var_f = cov[(3, 3)].max(0.0);
+        let var_k = if with_k1 { cov[(4, 4)].max(0.0) } else { 0.0 };
+        // d(FOV)/d(F, k1) by central differences of the FOV-mode model's own rays (`radial_ray`, the model the
+        // final camera is built from; no camera construction, which costs 0.2 ms with distortion). Steps far
+        // inside the sigmas and far above rounding.
+        let (w, h) = (frame.width, frame.height);
+        let fov_at = |ff: f64, kk: f64| -> (f64, f64) {
+            let ray = |p: [f64; 2]| radial_ray(p, frame.center, ff, kk);
+            (
+                angle_between(&ray([0.0, h / 2.0]), &ray([w, h / 2.0])),
+                angle_between(&ray([w / 2.0, 0.0]), &ray([w / 2.0, h])),
+            )
+        };
+        let grad = |step: f64, along_f: bool| -> (f64, f64) {
+            let (a, b) = if along_f {
+                (fov_at(f + step, self.k1), fov_at(f - step, self.k1))
+            } else {
+                (fov_at(f, self.k1 + step), fov_at(f, self.k1 - step))
+            };
+            let g = ((a.0 - b.0) / (2.0 * step), (a.1 - b.1) / (2.0 * step));
+            if g.0.is_finite() && g.1.is_finite() { g } else { (0.0, 0.0) }
+        };
+        let gf = grad(1e-4 * f, true);
+        let gk = if with_k1 { grad(1e-4, false) } else { (0.0, 0.0) };
+        let cfk = if with_k1 { cov[(3, 4)] } else { 0.0 };
+        let var_fov = |a: f64, b: f64| (a * a * var_f + 2.0 * a * b * cfk + b * b * var_k).max(0.0);
+        OpticsSigma {
+            focal_length_px: var_f.sqrt(),
+            distortion_k1: var_k.sqrt(),
+            fov_x_rad: var_fov(gf.0, gk.0).sqrt(),
+            fov_y_rad: var_fov(gf.1, gk.1).sqrt(),
+        }
+    }
+}
