@@ -232,5 +232,7 @@ def test_bad_passband():
         Passband(800, 400)
     with pytest.raises(InvalidParameterError, match="passband transmission"):
         Passband(transmission=1.5)
+    with pytest.raises(InvalidParameterError, match="passband hi_nm = 1e.20: must be at most 1,000,000 steps"):
+        Passband(400, 1e20)  # its integration grid would not fit in memory (hostile suite)
     with pytest.raises(InvalidParameterError, match="flux_standard"):
         band_rate_per_mm2_v0(5800.0, standard="vega")

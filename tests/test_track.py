@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -53,6 +54,18 @@ def test_tracker_acquires_tracks_and_never_reports_a_lens_cap_frame(fs: FrameSim
     assert states[9] == "acquired" and states[10:] == ["tracking", "tracking"]
     assert tr.window_hip.shape == tr.window_matched.shape
     assert tr.window_predicted_px.shape[1] == 2
+
+
+@pytest.mark.parametrize(("field", "value", "words"), [
+    ("seed", -1, "invalid seed = -1"),  # was an OverflowError traceback from the simulator (hostile suite)
+    ("seed", 2**64 - 1, "0..2^64 - n_frames"),
+    ("longitude_deg", float("nan"), "invalid longitude_deg = nan"),  # was a NaN series, silently
+    ("temperature_c", -1e308, "absolute zero"),
+    ("rate_deg_s", (0.0, float("inf"), 0.0), "invalid rate_deg_s"),
+])
+def test_series_params_refuse_what_would_be_misread(field: str, value: object, words: str) -> None:
+    with pytest.raises(InvalidParameterError, match=re.escape(words)):
+        SeriesParams(scenario="slew", n_frames=2, **{field: value})  # type: ignore[arg-type]
 
 
 def test_tracker_input_errors(fs: FrameSimulator) -> None:

@@ -139,6 +139,22 @@ class SeriesParams:
             raise InvalidParameterError(f"invalid latitude_deg = {self.latitude_deg!r}: must be in [-90, 90]")
         if not (math.isfinite(self.pressure_hpa) and self.pressure_hpa >= 0):
             raise InvalidParameterError(f"invalid pressure_hpa = {self.pressure_hpa!r}: must be finite and >= 0")
+        for name in ("longitude_deg", "height_m", "ra_deg", "dec_deg", "roll_deg", "prior_error_deg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise InvalidParameterError(f"invalid {name} = {v!r}: must be a finite number")
+        if not (isinstance(self.temperature_c, (int, float)) and -273.15 < self.temperature_c < 1e4):
+            raise InvalidParameterError(f"invalid temperature_c = {self.temperature_c!r}: must be above -273.15 "
+                                        "(absolute zero) and below 10000")
+        if not 0.0 <= self.relative_humidity <= 1.0:
+            raise InvalidParameterError(f"invalid relative_humidity = {self.relative_humidity!r}: must be in [0, 1]")
+        if not (math.isfinite(self.wavelength_um) and self.wavelength_um > 0):
+            raise InvalidParameterError(f"invalid wavelength_um = {self.wavelength_um!r}: must be finite and > 0")
+        if len(self.rate_deg_s) != 3 or not all(math.isfinite(w) for w in self.rate_deg_s):
+            raise InvalidParameterError(f"invalid rate_deg_s = {self.rate_deg_s!r}: must be 3 finite numbers, deg/s")
+        # Frame k is rendered with seed + k (a u64 in the simulator).
+        if not (isinstance(self.seed, int) and 0 <= self.seed and self.seed + self.n_frames <= 2**64):
+            raise InvalidParameterError(f"invalid seed = {self.seed!r}: must be an integer in 0..2^64 - n_frames")
         try:
             from astropy.time import Time
 

@@ -137,8 +137,10 @@ def run(args: argparse.Namespace) -> int:
     sensor, camera = _sensor(args)
     if args.no_catalog and args.catalog is not None:
         raise UsageError("--catalog and --no-catalog exclude each other")
-    if args.n_pointings < 1:
-        raise UsageError(f"--n-pointings must be >= 1, got {args.n_pointings}")
+    from startrack.design.star_counts import MAX_POINTINGS
+
+    if not 1 <= args.n_pointings <= MAX_POINTINGS:
+        raise UsageError(f"--n-pointings must be an integer in 1..={MAX_POINTINGS}, got {args.n_pointings}")
     catalog = None if args.no_catalog else load_catalog(args.catalog)
     budget = design_budget(sensor, catalog=catalog, camera=camera, centroid_noise_px=args.centroid_noise_px,
                            n_stars=args.n_stars, n_pointings=args.n_pointings)

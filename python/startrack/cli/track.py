@@ -75,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(args)
     if (args.folder is None) == (args.scenario is None):
         raise InvalidParameterError("give either a FOLDER or --scenario zenith|mount|slew")
+    if args.frames is not None and not 2 <= args.frames <= 1_000_000:  # a slice of the folder's files otherwise
+        raise InvalidParameterError(f"invalid --frames {args.frames}: must be an integer in 2..=1000000")
     if args.scenario is not None and (args.camera is not None or args.gain is not None):
         raise InvalidParameterError("--camera and --gain describe the camera of a FOLDER of frames; a --scenario "
                                     "simulates the default camera")

@@ -47,7 +47,7 @@ from startrack.radiometry.passband import Passband
 from startrack.radiometry.qe import DEFAULT_QE_TABLE, load_qe
 
 from . import nea, star_counts, threshold
-from .centroid import centroid_crlb_px
+from .centroid import MAX_PSF_SIGMA_PX, centroid_crlb_px
 
 if TYPE_CHECKING:
     from startrack._core import Camera, Catalog
@@ -87,7 +87,8 @@ class SensorDesign:
     dark_current_e_per_s, dsnu_e_per_s : float
         Mean dark current and its pixel-to-pixel rms, e-/px/s (>= 0).
     psf_sigma_px : float
-        Gaussian PSF standard deviation, px (> 0).
+        Gaussian PSF standard deviation, px (> 0 and at most ``centroid.MAX_PSF_SIGMA_PX``, 4.83 px: the widest
+        PSF the core's Cramer-Rao bound takes).
     full_well_e : float
         Full-well capacity, e- (> 0).
     gain_e_per_dn : float
@@ -146,7 +147,7 @@ class SensorDesign:
         require_nonnegative("read_noise_e", self.read_noise_e)
         require_nonnegative("dark_current_e_per_s", self.dark_current_e_per_s)
         require_nonnegative("dsnu_e_per_s", self.dsnu_e_per_s)
-        require_positive("psf_sigma_px", self.psf_sigma_px)
+        require_in_range("psf_sigma_px", self.psf_sigma_px, 0.0, MAX_PSF_SIGMA_PX, lo_open=True)
         require_positive("full_well_e", self.full_well_e)
         require_positive("gain_e_per_dn", self.gain_e_per_dn)
         require_int_in_range("adc_bits", self.adc_bits, 1, 32)

@@ -22,7 +22,18 @@ from __future__ import annotations
 
 import math
 
-from startrack.radiometry._checks import require_int_in_range, require_nonnegative, require_positive
+from startrack.radiometry._checks import (
+    require_in_range,
+    require_int_in_range,
+    require_nonnegative,
+    require_positive,
+)
+
+
+#: Largest stamp the core's bound takes, px, and so the widest PSF sigma the bound is computed for: a stamp of
+#: ``2 ceil(6 s) + 5`` px holds every PSF of sigma up to (63 - 5) / 12 = 4.83 px.
+MAX_STAMP_PX = 63
+MAX_PSF_SIGMA_PX = (MAX_STAMP_PX - 5) / 12
 
 
 def centroid_crlb_px(signal_e: float, psf_sigma_px: float, background_sigma_e: float = 0.0, *,
@@ -47,7 +58,7 @@ def centroid_crlb_px(signal_e: float, psf_sigma_px: float, background_sigma_e: f
     from startrack._core import centroid_crlb
 
     n_e = require_positive("signal_e", signal_e)
-    s = require_positive("psf_sigma_px", psf_sigma_px)
+    s = require_in_range("psf_sigma_px", psf_sigma_px, 0.0, MAX_PSF_SIGMA_PX, lo_open=True)
     bg = require_nonnegative("background_sigma_e", background_sigma_e)
     m = require_int_in_range("n_phases", n_phases, 1, 256)
     stamp_px = 2 * int(math.ceil(6.0 * s)) + 5
@@ -57,6 +68,6 @@ def centroid_crlb_px(signal_e: float, psf_sigma_px: float, background_sigma_e: f
 def centroid_noise_approx_px(signal_e: float, psf_sigma_px: float, background_sigma_e: float = 0.0) -> float:
     """Closed-form estimate ``sqrt((s^2 + 1/12) / N + 8 pi s^4 sigma_bg^2 / N^2)`` (Thompson et al. 2002), px."""
     n_e = require_positive("signal_e", signal_e)
-    s = require_positive("psf_sigma_px", psf_sigma_px)
+    s = require_in_range("psf_sigma_px", psf_sigma_px, 0.0, MAX_PSF_SIGMA_PX, lo_open=True)
     bg = require_nonnegative("background_sigma_e", background_sigma_e)
     return math.sqrt((s * s + 1.0 / 12.0) / n_e + 8.0 * math.pi * s**4 * bg * bg / n_e**2)

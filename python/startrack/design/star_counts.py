@@ -129,6 +129,10 @@ def fov_pointings(n_pointings: int) -> tuple[np.ndarray, np.ndarray]:
     return b, roll
 
 
+#: Most pointings :func:`catalog_fov_statistics` takes (0.2 deg apart; about 100 bytes each, and one field query).
+MAX_POINTINGS = 1_000_000
+
+
 def catalog_fov_statistics(catalog: Catalog, camera: Camera, *, detectable: npt.ArrayLike | None = None,
                            n_pointings: int = 20000) -> FovStatistics:
     """Mean star count and sky coverage over a dense uniform (Fibonacci) grid of pointings, from a catalog.
@@ -145,8 +149,8 @@ def catalog_fov_statistics(catalog: Catalog, camera: Camera, *, detectable: npt.
     detectable : array_like of bool, shape ``(len(catalog),)``, optional
         Which catalog stars count (e.g. sensor-band electrons >= the minimum detectable signal); default all.
     n_pointings : int
-        Number of grid pointings (default 20,000: ~1.4 deg spacing); the roll varies per pointing
-        (:func:`fov_pointings`).
+        Number of grid pointings, at most :data:`MAX_POINTINGS` (default 20,000: ~1.4 deg spacing); the roll
+        varies per pointing (:func:`fov_pointings`).
 
     Returns
     -------
@@ -162,7 +166,7 @@ def catalog_fov_statistics(catalog: Catalog, camera: Camera, *, detectable: npt.
         mask = np.asarray(detectable, dtype=bool)
         if mask.shape != (n,):
             raise invalid("detectable shape", mask.shape, f"({n},), one per catalog star")
-    b, roll = fov_pointings(n_pointings)
+    b, roll = fov_pointings(require_int_in_range("n_pointings", n_pointings, 1, MAX_POINTINGS))
     counts = np.zeros(b.shape[0], dtype=np.int64)
     if mask.any():
         mag = catalog.mag_v

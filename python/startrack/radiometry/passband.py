@@ -24,6 +24,10 @@ import numpy.typing as npt
 from ._checks import invalid, require_in_range, require_positive
 
 
+#: Most integration steps over a band (a million 1-nm steps reach 1 mm, far beyond any star tracker's optics).
+MAX_GRID_STEPS = 1_000_000
+
+
 @dataclass(frozen=True)
 class Passband:
     """Optics passband ``[lo_nm, hi_nm]`` and transmission.
@@ -54,7 +58,10 @@ class Passband:
         if hi <= lo:
             raise invalid("passband hi_nm", hi, f"> lo_nm = {lo:g}")
         require_in_range("passband transmission", self.transmission, 0.0, 1.0, lo_open=True)
-        require_positive("passband step_nm", self.step_nm)
+        step = require_positive("passband step_nm", self.step_nm)
+        if (hi - lo) / step > MAX_GRID_STEPS:  # the integration grid would not fit in memory
+            raise invalid("passband hi_nm", hi, f"at most {MAX_GRID_STEPS:,} steps of step_nm = {step:g} above lo_nm = "
+                                                f"{lo:g} (a band of {MAX_GRID_STEPS * step:g} nm)")
         if len(self.table_nm) != len(self.table_transmission):
             raise invalid("passband table_transmission length", len(self.table_transmission),
                           f"equal to len(table_nm) = {len(self.table_nm)}")
