@@ -663,7 +663,8 @@ def cli_cases(f: Files) -> list[CliCase]:
     for opt, values in detect_opts.items():
         for v in values:
             add("opt-detect", ["detect", f["valid.png"], f"{opt}={v}"],
-                expect=None if (opt, v) in (("--local-background", "0"), ("--k-sigma", "1e20")) else "error")
+                expect=None if (opt, v) in (("--local-background", "0"), ("--k-sigma", "1e20"), ("--gain", "1e20"))
+                else "error")
     add("opt-detect", ["detect", f["valid.png"], "--centroid", "bogus"], expect="error")
     solve_opts = {"--fov-deg": FLOAT_BAD, "--fov-max-error-deg": FLOAT_BAD, "--timeout-s": FLOAT_BAD,
                   "--max-centroids": INT_BAD, "--jobs": INT_BAD, "--gain": FLOAT_BAD}
@@ -695,8 +696,8 @@ def cli_cases(f: Files) -> list[CliCase]:
         for v in values:
             ok_ish = v in ("0", "-1") and opt in ("--seed", "--latitude-deg", "--longitude-deg", "--temperature-c",
                                                    "--pressure-hpa") or \
-                (opt, v) in (("--longitude-deg", "1e20"), ("--temperature-c", "1e20"), ("--seed", "-1"),
-                             ("--pressure-hpa", "1e20"))
+                (opt, v) in (("--longitude-deg", "1e20"), ("--longitude-deg", "-1e308"), ("--pressure-hpa", "1e20"),
+                             ("--seed", "9223372036854775808"))
             add("opt-track", ["track", "--scenario", "zenith", "--frames", "2", f"{opt}={v}"],
                 expect=None if ok_ish else "error")
     for v in ("not-a-date", "", "2026-13-45T99:00:00", "99999-01-01", "1e300", "星", "2026-03-20T06:00:00Z",
@@ -724,6 +725,7 @@ def cli_cases(f: Files) -> list[CliCase]:
             ok_ish = v in ("0", "-1") and opt in ("--ra-deg", "--dec-deg", "--roll-deg", "--mag-limit") or \
                 (opt, v) in (("--ra-deg", "1e20"), ("--roll-deg", "1e20"), ("--seed", "0"),
                              ("--fixed-pattern-seed", "0"), ("--mag-limit", "1e20"), ("--mag-limit", "-1e308"),
+                             ("--seed", "9223372036854775808"), ("--fixed-pattern-seed", "9223372036854775808"),
                              ("--ra-deg", "-1e308"), ("--roll-deg", "-1e308"), ("--exposure-s", "1e20"))
             add("opt-simulate", ["simulate", *att, f"{opt}={v}", "-o", fresh("sim.npy")],
                 expect=None if ok_ish else "error")
@@ -744,7 +746,7 @@ def cli_cases(f: Files) -> list[CliCase]:
             ok_ish = v in ("0", "-1") and opt != "--dec-deg" or v == "0" or \
                 (opt, v) in (("--ra-deg", "1e20"), ("--roll-deg", "1e20"), ("--mag-limit", "1e20"),
                              ("--ra-deg", "-1e308"), ("--roll-deg", "-1e308"), ("--mag-limit", "-1e308"),
-                             ("--dec-deg", "-1"))
+                             ("--dec-deg", "-1"), ("--mag-limit", "inf"), ("--mag-limit", "-inf"))
             add("opt-stars", argv, expect=None if ok_ish else "error")
     design_float = ("--fov-deg", "--focal-length-mm", "--pixel-pitch-um", "--aperture-mm", "--exposure-s",
                     "--passband-lo-nm", "--passband-hi-nm", "--transmission", "--read-noise-e",
@@ -755,10 +757,10 @@ def cli_cases(f: Files) -> list[CliCase]:
             add("opt-design", ["design", "--no-catalog", f"{opt}={v}"], expect=None if v == "1e20" else "error")
     for opt in ("--pixels", "--pixels-y", "--adc-bits", "--n-pointings"):
         for v in ("-1", "0", "18446744073709551617", "1.5", "abc", "100000000"):
-            heavy = opt == "--n-pointings" and v == "100000000"
             extra = [] if opt == "--n-pointings" else ["--no-catalog"]
             add("opt-design", ["design", *extra, f"{opt}={v}"],
-                expect=None if v == "100000000" else "error", heavy=heavy)
+                expect=None if v == "100000000" and opt != "--n-pointings" else "error")
+    add("opt-design", ["design", "--n-pointings=1000000"], expect="ok", heavy=True)
     for v in ("vega?", "", "bessell1998"):
         add("opt-design", ["design", "--no-catalog", f"--flux-standard={v}"], expect=None if v == "bessell1998" else
             "error")

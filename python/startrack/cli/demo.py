@@ -30,6 +30,10 @@ def run(args: argparse.Namespace) -> int:
     from startrack.simulate import simulate_frame
     from startrack.solve import format_probability, solve_image
 
+    if args.seed is not None and not 0 <= args.seed < 2**63:  # numpy's and the simulator's seeds
+        from startrack.errors import UsageError
+
+        raise UsageError(f"--seed must be an integer in 0..2^63-1, got {args.seed}")
     seed = int(args.seed) if args.seed is not None else int(np.random.SeedSequence().entropy % 2**31)
     rng = np.random.default_rng(seed)
     q_true = Rotation.random(random_state=rng).as_quat()

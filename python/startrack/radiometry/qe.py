@@ -143,5 +143,7 @@ def load_qe(name_or_path: str | os.PathLike[str] = DEFAULT_QE_TABLE) -> QECurve:
         text = p.read_text(encoding="utf-8")
     except OSError as err:
         raise InvalidParameterError(f"QE table {p}: cannot be read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise InvalidParameterError(f"QE table {p}: not a UTF-8 text (CSV) file: {err}") from None
     curve = parse_qe_table(text, str(p))
     return curve
