@@ -318,6 +318,8 @@ def test_toml_round_trip_property(w, pitch, f_over_width, k1, tilt, pp):
          r"\[sensor\] width_px = 10.0: must be an integer"),
         ("[sensor]\nwidth_px = 0\nheight_px = 10\n[optics]\nfocal_length_px = 10\n",
          r"\[sensor\] width_px: invalid width_px = 0"),
+        ("[sensor]\nwidth_px = 99999999999999999999999\nheight_px = 10\n[optics]\nfocal_length_px = 10\n",
+         r"\[sensor\] width_px = 99999999999999999999999: must be > 0 and < 2\^32"),  # was an OverflowError
         ("[sensor]\nwidth_px = 10\nheight_px = 10\n[optics]\nfocal_length_px = -10\n",
          r"\[optics\] focal_length_px: invalid focal_length_px = -10"),
         ("[sensor]\nwidth_px = 10\nheight_px = 10\npixel_pitch_um = 5\n[optics]\nfocal_length_mm = 0\n",
@@ -359,3 +361,9 @@ def test_missing_file_names_it(tmp_path):
     assert err.value.filename == str(missing)
     assert "nope.toml" in str(err.value)
 
+
+
+def test_focal_length_mm_of_a_huge_focal_length_in_pixels_is_finite():
+    # px * um overflowed to inf first, and the simulator's truth sidecar (JSON, no inf) failed (hostile suite).
+    desc = CameraDescription(width_px=64, height_px=48, pixel_pitch_um=5.5, focal_length_px=1e308)
+    assert desc.resolved_focal_length_mm == pytest.approx(5.5e305)

@@ -167,6 +167,8 @@ class CameraDescription:
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int):
                 raise fail(key, f"= {v!r}: must be an integer")
+            if not -(2**63) <= v < 2**63:  # the core checks the range (> 0, < 2^32) of what converts
+                raise fail(key, f"= {v!r}: must be > 0 and < 2^32")
         for key in ("pixel_pitch_um", "focal_length_mm", "focal_length_px", "aperture_diameter_mm", "transmission"):
             v = getattr(self, key)
             if v is not None:
@@ -246,7 +248,7 @@ class CameraDescription:
             return self.focal_length_mm
         if self.pixel_pitch_um is None:
             return None
-        return self.camera.focal_length_px * self.pixel_pitch_um * 1e-3
+        return self.camera.focal_length_px * (self.pixel_pitch_um * 1e-3)  # px * um first could overflow
 
     @property
     def fov_x_deg(self) -> float:
