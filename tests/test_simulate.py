@@ -257,6 +257,7 @@ def _camera_file(tmp_path: Path, replace: dict[str, str]) -> Path:
     ("prnu_rms = 0.01", "prnu_rms = 1.5", ["[detector] prnu_rms", "< 1"]),
     ("adc_bits = 12", "adc_bits = 20", ["[detector] adc_bits", "1..=16"]),
     ("adc_bits = 12", "adc_bits = 12.0", ["[detector] adc_bits", "integer"]),
+    ("adc_bits = 12", "adc_bits = 9223372036854775807", ["[detector] adc_bits", "< 2^32"]),  # was an OverflowError
     ("psf_sigma_px = 1.0", "psf_sigma_px = 0.0", ["[detector] psf_sigma_px", "> 0"]),
     ("transmission = 0.8", "transmission = 1.2", ["[optics] transmission", "(0, 1]"]),
     ("passband_nm = [400.0, 800.0]", "passband_nm = [800.0, 400.0]", ["[optics] passband_nm", "> lo_nm"]),
@@ -277,9 +278,10 @@ def test_bad_camera_file_fields_are_named(old: str, new: str, words: list[str], 
     ("400,0.5\n500,1.2\n600,0.5\n", ["qe = 1.2", "[0, 1]", "row 4"]),
     ("400,0.5\n600,0.6\n500,0.5\n", ["wavelength_nm = 500", "strictly increasing"]),
     ("400,-0.1\n600,0.6\n", ["qe = -0.1", "[0, 1]"]),
+    ("\udcb8\udcff garbage\n", ["not a UTF-8 text"]),  # was a UnicodeDecodeError traceback (hostile suite)
 ])
 def test_bad_qe_table_is_named(rows: str, words: list[str], tmp_path: Path) -> None:
-    (tmp_path / "qe.csv").write_text("# test table\nwavelength_nm,qe\n" + rows)
+    (tmp_path / "qe.csv").write_text("# test table\nwavelength_nm,qe\n" + rows, errors="surrogateescape")
     path = _camera_file(tmp_path, {'qe_table = "bsi_cmos"': 'qe_table = "qe.csv"'})  # relative to the file
     with pytest.raises(InvalidParameterError) as err:
         load_sensor(path)

@@ -199,6 +199,8 @@ class SensorDescription:
             elif f.name in ("width_px", "height_px", "adc_bits"):
                 if isinstance(v, bool) or not isinstance(v, int):
                     raise fail(f.name, f"invalid {f.name} = {v!r}: must be an integer")
+                if not 0 < v < 2**32:  # the simulator's range (adc_bits: 1..=16); bigger would not even convert
+                    raise fail(f.name, f"invalid {f.name} = {v!r}: must be an integer > 0 and < 2^32")
             else:
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
                     raise fail(f.name, f"invalid {f.name} = {v!r}: must be a number")
