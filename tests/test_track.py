@@ -157,3 +157,40 @@ def test_track_folder_without_prior_acquires_lost_in_space(fs: FrameSimulator, t
     assert main(["track", str(folder), "--interval-s", "0.5", "-o", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert [f["state"] for f in doc["frames"]] == ["acquired", "tracking", "tracking", "tracking"]
+    # Big-endian and 64-bit integer frames are the same pixels (they were refused as an unknown dtype).
+    np.save(folder / "f01.npy", fs.render(q, seed=1).image.astype(">u2"))
+    np.save(folder / "f02.npy", fs.render(q, seed=2).image.astype(np.int64))
+    out.unlink()
+    assert main(["track", str(folder), "--interval-s", "0.5", "-o", str(out)]) == 0
+    assert [f["state"] for f in json.loads(out.read_text())["frames"]] == [f["state"] for f in doc["frames"]]
+    # --frames -1 was a slice that silently dropped the last frame.
+    capsys.readouterr()
+    assert main(["track", str(folder), "--frames", "-1"]) == 2
+    assert "--frames -1: must be an integer in 2..=1000000" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content, words", [
+    # A 100-byte header claiming 10^10 pixels: refused before numpy allocates them (a MemoryError before).
+    ("huge", "claims 100000 x 100000 pixels"),
+    (b"not an npy file at all", "not a readable .npy array"),
+    (None, "a frame must be a 2-D numeric array, got object"),
+    (b"", "not a readable .npy array"),
+])
+def test_track_folder_npy_frames_are_checked_before_reading(fs: FrameSimulator, tmp_path, capsys, content,
+                                                           words) -> None:  # type: ignore[no-untyped-def]
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    np.save(folder / "00.npy", fs.render(np.asarray(quaternion_from_pointing(1.0, 2.0, 3.0)), seed=0).image)
+    bad = folder / "01.npy"
+    if content is None:
+        np.save(bad, np.array([[{"a": 1}, None]], dtype=object), allow_pickle=True)
+    elif content == "huge":
+        with bad.open("wb") as fh:
+            np.lib.format.write_array_header_1_0(fh, {"descr": "<u2", "fortran_order": False,
+                                                      "shape": (100_000, 100_000)})
+            fh.write(bytes(64))
+    else:
+        bad.write_bytes(content)
+    assert main(["track", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"startrack: error: {bad}: ") and words in err[-1], err

@@ -115,7 +115,7 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: Pro
     from startrack import sequences
     from startrack._core import quaternion_from_pointing
     from startrack.camera import default_camera
-    from startrack.io.images import read_image
+    from startrack.io.images import read_image, read_npy_frame
     from startrack.sensor import sensor_from_camera
 
     folder: Path = args.folder
@@ -143,15 +143,10 @@ def _track_folder(args: argparse.Namespace, kw: dict[str, object], progress: Pro
 
     def image(k: int) -> np.ndarray:
         f = files[k]
-        if f.suffix.lower() != ".npy":
-            return np.asarray(read_image(f))
-        try:
-            a = np.load(f, allow_pickle=False)
-        except (ValueError, OSError, EOFError) as e:
-            raise ImageFileError(f"{f}: not a readable .npy array: {e}") from None
-        if not (isinstance(a, np.ndarray) and a.ndim == 2 and a.dtype.kind in "uif"):
-            raise ImageFileError(f"{f}: a frame must be a 2-D numeric array, got {getattr(a, 'dtype', type(a))} "
-                                 f"of shape {getattr(a, 'shape', '?')}")
+        a = np.asarray(read_image(f) if f.suffix.lower() != ".npy" else read_npy_frame(f))
+        if a.shape != (cam.camera.height_px, cam.camera.width_px):
+            raise ImageFileError(f"{f}: frame is {a.shape[1] if a.ndim == 2 else '?'} x {a.shape[0]} px but the camera "
+                                 f"is {cam.camera.width_px} x {cam.camera.height_px} px (--camera FILE.toml)")
         return a
 
     return sequences.track_frames(tracker, params, image, None, progress=progress)

@@ -304,9 +304,56 @@ def load_image(path: str | Path) -> LoadedImage:
     raise ImageFileError(f"{p}: unsupported image format {p.suffix!r}; supported: {', '.join(SUPPORTED_SUFFIXES)}")
 
 
+def read_npy_frame(path: str | Path) -> npt.NDArray[np.generic]:
+    """Reads a frame saved with ``numpy.save``: a 2-D array of unsigned or signed integers or floats.
+
+    The header is checked before any data is read (a 100-byte file can claim 10^10 pixels): its version, a
+    numeric non-structured dtype, two axes, at most ``startrack._core.MAX_FRAME_PX`` pixels. Pickled (object)
+    arrays are never loaded. The pixels are returned in their (row, column) order, in a dtype the detector reads as :func:`load_image` gives
+    them (native byte order; other integers as uint16 when they fit, else float32; float16 as float32).
+
+    Raises
+    ------
+    ImageFileError
+        Naming the file: missing, not an ``.npy`` file, a truncated one, or a header that is not a 2-D numeric
+        frame of at most 100 Mpx.
+    """
+    from numpy.lib import format as npy
+
+    from startrack._core import MAX_FRAME_PX
+
+    p = Path(path)
+    if not p.is_file():
+        raise ImageFileError(f"{p}: no such file")
+    try:
+        with p.open("rb") as fh:
+            version = npy.read_magic(fh)
+            if version == (1, 0):
+                shape, _, dtype = npy.read_array_header_1_0(fh)
+            elif version == (2, 0):
+                shape, _, dtype = npy.read_array_header_2_0(fh)
+            else:
+                raise ImageFileError(f"{p}: .npy format version {version[0]}.{version[1]}; 1.0 and 2.0 are read")
+    except ImageFileError:
+        raise
+    except (ValueError, OSError, EOFError, SyntaxError) as e:
+        raise ImageFileError(f"{p}: not a readable .npy array: {e}") from None
+    if dtype.hasobject or dtype.names is not None or dtype.kind not in "uif" or len(shape) != 2 or min(shape) < 0:
+        raise ImageFileError(f"{p}: a frame must be a 2-D numeric array, got {dtype} of shape {shape}")
+    if math.prod(shape) > MAX_FRAME_PX:
+        raise ImageFileError(f"{p}: the header claims {shape[1]} x {shape[0]} pixels; at most {MAX_FRAME_PX} "
+                             "(100 Mpx) are read")
+    try:
+        a = np.load(p, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise ImageFileError(f"{p}: not a readable .npy array: {e}") from None
+    return _normalise(a)
+
+
 def read_image(path: str | Path) -> npt.NDArray[np.generic]:
     """Reads an image file into a grey 2-D numpy array ``(rows, columns)`` (see :func:`load_image`)."""
     return load_image(path).pixels
 
 
-__all__ = ["GREY_WEIGHTS", "SUPPORTED_SUFFIXES", "LoadedImage", "load_image", "read_image", "to_grey"]
+__all__ = ["GREY_WEIGHTS", "SUPPORTED_SUFFIXES", "LoadedImage", "load_image", "read_image", "read_npy_frame",
+           "to_grey"]
