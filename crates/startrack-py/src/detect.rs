@@ -250,6 +250,12 @@ impl Detections {
     fn threshold_retries(&self) -> usize {
         self.inner.threshold_retries
     }
+    /// The frame's PSF width the IWC estimator used for every star, px (Gaussian sigma), or None (each star's
+    /// own moment width, or the ``psf_sigma_px`` given).
+    #[getter]
+    fn frame_psf_sigma_px(&self) -> Option<f64> {
+        self.inner.frame_psf_sigma_px
+    }
     fn __len__(&self) -> usize {
         self.inner.stars.len()
     }

@@ -604,3 +604,31 @@ fn pure_noise_gives_no_stars() {
         }
     }
 }
+
+#[test]
+fn fitted_width_is_unbiased_where_the_moment_width_is_not() {
+    use startrack::detect::centroid::{NoiseModel, Stamp, check, moment_sigma};
+    // A 1 px PSF at SNR ~20 on a 9 x 9 stamp, 400 noise draws: the second-moment width is widened by the wing
+    // noise, the least-squares width at the true position is not.
+    let (w, h, s_true) = (9usize, 9usize, 1.0);
+    let star = TrueStar { x: 4.3, y: 4.6, flux: 600.0, sigma: s_true };
+    let clean = render(w, h, 100.0, &[star]);
+    let noise = NoiseModel { background_dn: 100.0, sigma_dn: 5.0, gain_e_per_dn: Some(1.0) };
+    let (mut fit, mut mom, mut n) = (0.0, 0.0, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let g = Normal::new(0.0, 1.0).unwrap();
+    for _ in 0..400 {
+        let v: Vec<f64> = clean.iter().map(|&m| m + g.sample(&mut rng) * noise.variance(m - 100.0).sqrt()).collect();
+        let st = Stamp { values: &v, w, h, x0: 0.0, y0: 0.0 };
+        let m0 = moment_sigma(&st, 100.0, star.x, star.y);
+        if let Some(s) = check::fit_width(&st, &noise, star.x, star.y, m0) {
+            fit += s;
+            mom += m0;
+            n += 1;
+        }
+    }
+    let (fit, mom) = (fit / n as f64, mom / n as f64);
+    assert!(n > 390, "fit failed {} times", 400 - n);
+    assert!((fit - s_true).abs() < 0.03, "fitted width {fit}");
+    assert!(mom - s_true > 0.1, "moment width {mom} (the test needs the bias it removes)");
+}

@@ -46,7 +46,7 @@ pub mod window;
 
 use crate::error::{Error, Result};
 use background::Background;
-use centroid::{Centroid, CentroidOptions, NoiseModel, check};
+use centroid::{Centroid, CentroidOptions, Method, NoiseModel, Stamp, check};
 use image::{AnyFrame, Frame, Pixel};
 use label::{Labeler, RegionStats, ScanOutcome};
 pub use reject::RejectReason;
@@ -133,6 +133,20 @@ pub struct DetectConfig {
 
 /// Factor applied to `k_sigma` at each threshold retry ([`DetectConfig::threshold_retries`]).
 pub const THRESHOLD_RETRY_FACTOR: f64 = 1.5;
+
+/// Brightest kept candidates the frame PSF width is fitted on (`Detector::frame_psf_sigma`).
+pub const FRAME_PSF_PROBES: usize = 16;
+/// Narrowest fitted width a probe may have, px: cosmic-ray hits and hot-pixel pairs that pass the sharpness test
+/// fit 0.4-0.5 px (a camera whose PSF is this sharp keeps each star's own width).
+pub const FRAME_PSF_MIN_SIGMA_PX: f64 = 0.55;
+/// Most elongated threshold region a probe may have (hit tracks are elongated, stars round).
+pub const FRAME_PSF_MAX_ELONGATION: f64 = 1.5;
+/// Relative half-width of the cluster of probe widths that must agree, e.g. 0.15: within x/÷ 1.15.
+pub const FRAME_PSF_AGREEMENT: f64 = 0.15;
+/// Smallest SNR of a star the frame PSF width is fitted on.
+pub const FRAME_PSF_MIN_SNR: f64 = 20.0;
+/// Fewest such stars for a frame PSF width (fewer: each star's own moment width).
+pub const FRAME_PSF_MIN_STARS: usize = 3;
 
 /// Default [`DetectConfig::sigma_floor_px`], pixels.
 pub const DEFAULT_SIGMA_FLOOR_PX: f64 = 0.005;
@@ -359,6 +373,9 @@ pub struct Detections {
     pub nonfinite_fraction: f64,
     /// Fraction of the background sample that was saturated.
     pub saturated_fraction: f64,
+    /// The frame's PSF width the IWC estimator used for every star, pixels (Gaussian sigma; `None`: each star's
+    /// own moment width, or the configured `centroid.psf_sigma_px`). See `Detector::frame_psf_sigma`.
+    pub frame_psf_sigma_px: Option<f64>,
 }
 
 impl Detections {
@@ -378,6 +395,7 @@ impl Detections {
         self.n_unmeasured = 0;
         self.nonfinite_fraction = 0.0;
         self.saturated_fraction = 0.0;
+        self.frame_psf_sigma_px = None;
     }
 }
 
@@ -404,6 +422,8 @@ pub struct Detector {
     scan: Option<ScanState>,
     /// The measurement of each kept candidate of the last scan, by position in the kept list.
     memo: Vec<Measured>,
+    /// The last scan's frame PSF width ([`Detector::frame_psf_sigma`]): `None` not yet estimated.
+    frame_psf: Option<Option<f64>>,
 }
 
 /// What steps 3-4 need from a scan (steps 1-2), kept for [`Detector::detect_more_into`].
@@ -471,6 +491,28 @@ enum Measured {
     Rejected(RejectReason),
 }
 
+/// The width most probes agree on: the largest group within a factor `1 + FRAME_PSF_AGREEMENT` of one of them
+/// (ties: the wider, since what contaminates the probes is sharper than stars), and its median; `None` when no
+/// group has [`FRAME_PSF_MIN_STARS`]. Sorts `widths`.
+fn consistent_width(widths: &mut [f64]) -> Option<f64> {
+    widths.sort_unstable_by(f64::total_cmp);
+    let f = 1.0 + FRAME_PSF_AGREEMENT;
+    let (mut best, mut best_lo, mut best_hi) = (0usize, 0usize, 0usize);
+    for &w in widths.iter() {
+        let lo = widths.partition_point(|&v| v < w / f);
+        let hi = widths.partition_point(|&v| v <= w * f);
+        if hi - lo >= best {
+            (best, best_lo, best_hi) = (hi - lo, lo, hi);
+        }
+    }
+    if best < FRAME_PSF_MIN_STARS {
+        return None;
+    }
+    let g = &widths[best_lo..best_hi];
+    let m = g.len();
+    Some(if m % 2 == 1 { g[m / 2] } else { 0.5 * (g[m / 2 - 1] + g[m / 2]) })
+}
+
 /// Noise floor applied to an estimated sigma: half a DN on integer frames (quantisation), a tiny relative
 /// value on float frames.
 fn sigma_floor<P: Pixel>(background: f64) -> f64 {
@@ -494,6 +536,7 @@ impl Detector {
             row_counts: Vec::new(),
             scan: None,
             memo: Vec::new(),
+            frame_psf: None,
         })
     }
 
@@ -534,6 +577,7 @@ impl Detector {
     pub fn detect_into<P: Pixel>(&mut self, frame: &Frame<'_, P>, out: &mut Detections) {
         self.scan = None;
         self.memo.clear();
+        self.frame_psf = None;
         out.reset();
         let Some(scan) = self.scan_frame(frame, out) else { return };
         self.scan =
@@ -720,13 +764,22 @@ impl Detector {
         // 4. Centroiding. The kept list of a scan starts the same whatever `max_stars` (a candidate's rejection
         // looks only at the kept candidates before it), so measurements are memoised by position in it.
         let noise_base = NoiseModel { background_dn: level, sigma_dn: sigma, gain_e_per_dn: cfg.gain_e_per_dn };
+        let frame_psf = match self.frame_psf {
+            Some(p) => p,
+            None => {
+                let p = self.frame_psf_sigma(frame, &noise_base, floor, local_sigma);
+                self.frame_psf = Some(p);
+                p
+            }
+        };
+        out.frame_psf_sigma_px = frame_psf;
         for k in 0..self.kept.len() {
             let (idx, _) = self.kept[k];
             let r = self.labeler.regions()[idx as usize];
             let measured = match self.memo.get(k) {
                 Some(&m) => m,
                 None => {
-                    let m = self.measure_region(frame, &r, &noise_base, floor, local_sigma, diffuse_limit);
+                    let m = self.measure_region(frame, &r, &noise_base, floor, local_sigma, diffuse_limit, frame_psf);
                     self.memo.push(m);
                     m
                 }
@@ -751,7 +804,70 @@ impl Detector {
         };
     }
 
+    /// The frame's PSF width (Gaussian sigma, pixels), for the model check that inflates each star's sigma, when
+    /// the gain is given and no width is configured (IWC only): the median of the agreeing group
+    /// ([`consistent_width`]) of [`check::fit_width`] over the [`FRAME_PSF_PROBES`] brightest kept candidates
+    /// that are unsaturated, round, inside the frame, clean (no pixel repaired), of SNR >= [`FRAME_PSF_MIN_SNR`]
+    /// and fit at least [`FRAME_PSF_MIN_SIGMA_PX`]; `None` when fewer than [`FRAME_PSF_MIN_STARS`] agree.
+    ///
+    /// Why: a faint star's own moment width is widened by its wing noise (1.3-1.5 px for a 1 px PSF at SNR
+    /// 10-40); a model that wide misfits the stamp, and the chi-square inflated its sigma ~1.5x (per-star
+    /// error / sigma RMS 0.62-0.76 on the hostile simulated frames with the gain; 0.91-1.05 when the better of
+    /// the two models sets the inflation). Without the gain the sigma has no shot noise, and that inflation is
+    /// what keeps a bright star's sigma from being far too small (no-gain RMS 1.06-1.22 with the frame width,
+    /// and real frames then lose matches to the outlier gate), so it is kept.
+    fn frame_psf_sigma<P: Pixel>(
+        &mut self,
+        frame: &Frame<'_, P>,
+        noise_base: &NoiseModel,
+        floor: f64,
+        local_sigma: bool,
+    ) -> Option<f64> {
+        let cfg = self.cfg;
+        if cfg.centroid.method != Method::Iwc || cfg.centroid.psf_sigma_px.is_some() || cfg.gain_e_per_dn.is_none() {
+            return None;
+        }
+        let (w, h) = (frame.width(), frame.height());
+        let mut widths = [0.0f64; FRAME_PSF_PROBES];
+        let mut n = 0;
+        for k in 0..self.kept.len().min(FRAME_PSF_PROBES) {
+            let r = self.labeler.regions()[self.kept[k].0 as usize];
+            if r.n_sat > 0 || r.elongation() > FRAME_PSF_MAX_ELONGATION {
+                continue;
+            }
+            let (i, j) = (r.peak_i as usize, r.peak_j as usize);
+            let roi = Roi::centred(i, j, cfg.roi_px, 0, 0, w, h);
+            let sig_here = if local_sigma { self.sigma_here(&r, floor) } else { noise_base.sigma_dn };
+            let noise = NoiseModel { background_dn: self.bg.at(i, j), sigma_dn: sig_here, ..*noise_base };
+            let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, cfg.outlier_k_sigma, None)
+            else {
+                continue;
+            };
+            if edge || q.n_masked > 0 || q.unreliable || !c.converged {
+                continue;
+            }
+            if !(make_star(&c, &noise, r.peak_dn, r.npix, 1.0, 0).snr >= FRAME_PSF_MIN_SNR) {
+                continue;
+            }
+            let st = Stamp {
+                values: &self.stamp[..roi.w * roi.h],
+                w: roi.w,
+                h: roi.h,
+                x0: roi.x0 as f64,
+                y0: roi.y0 as f64,
+            };
+            if let Some(s) = check::fit_width(&st, &noise, c.x_px, c.y_px, c.psf_sigma_px) {
+                if s >= FRAME_PSF_MIN_SIGMA_PX {
+                    widths[n] = s;
+                    n += 1;
+                }
+            }
+        }
+        consistent_width(&mut widths[..n])
+    }
+
     /// Step 4 for one kept candidate: its star, or why it is rejected.
+    #[allow(clippy::too_many_arguments)]
     fn measure_region<P: Pixel>(
         &mut self,
         frame: &Frame<'_, P>,
@@ -760,6 +876,7 @@ impl Detector {
         floor: f64,
         local_sigma: bool,
         diffuse_limit: Option<f64>,
+        frame_psf: Option<f64>,
     ) -> Measured {
         let cfg = self.cfg;
         let (w, h) = (frame.width(), frame.height());
@@ -770,7 +887,7 @@ impl Detector {
         // Saturated stars are not repaired: their flat tops are not the model, and the estimator's symmetric
         // clipping of them is better than masking their wings (their sigma is inflated by the chi-square).
         let k_out = cfg.outlier_k_sigma.filter(|_| r.n_sat == 0);
-        let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, k_out) else {
+        let Some((c, edge, noise, q)) = self.measure_roi(frame, roi, (i, j), &noise, k_out, frame_psf) else {
             return Measured::Rejected(RejectReason::CentroidFailed);
         };
         if let Some(lim) = diffuse_limit.filter(|_| r.n_sat == 0) {
@@ -844,6 +961,7 @@ impl Detector {
         peak: (usize, usize),
         noise: &NoiseModel,
         k_out: Option<f64>,
+        frame_psf: Option<f64>,
     ) -> Option<(Centroid, bool, NoiseModel, check::Quality)> {
         if roi.w < 3 || roi.h < 3 {
             return None;
@@ -882,8 +1000,25 @@ impl Detector {
         if !(c.flux_dn > 0.0 && c.x_px.is_finite() && c.y_px.is_finite()) {
             return None;
         }
-        c.sigma_x_px = check::honest_sigma(c.sigma_x_px, q.chi2_pos, self.cfg.sigma_floor_px);
-        c.sigma_y_px = check::honest_sigma(c.sigma_y_px, q.chi2_pos, self.cfg.sigma_floor_px);
+        // The sigma's inflation is the chi-square of the model that explains the stamp best: the star's own
+        // width or the frame's (a faint star's own moment width is widened by its wing noise, and a model that
+        // wide reads as a misfit; a bright star of real optics can be wider than the frame's).
+        let mut chi2_pos = q.chi2_pos;
+        if let Some(s) = frame_psf {
+            let st = Stamp {
+                values: &self.stamp[..roi.w * roi.h],
+                w: roi.w,
+                h: roi.h,
+                x0: roi.x0 as f64,
+                y0: roi.y0 as f64,
+            };
+            let alt = check::compare(&st, &noise, &Centroid { psf_sigma_px: s, ..c }, protect, f64::INFINITY).chi2_pos;
+            if alt < chi2_pos || (alt.is_finite() && !chi2_pos.is_finite()) {
+                chi2_pos = alt;
+            }
+        }
+        c.sigma_x_px = check::honest_sigma(c.sigma_x_px, chi2_pos, self.cfg.sigma_floor_px);
+        c.sigma_y_px = check::honest_sigma(c.sigma_y_px, chi2_pos, self.cfg.sigma_floor_px);
         if q.unreliable {
             // The stamp is not one star: its position is known to about the PSF width, not better.
             let s = if c.psf_sigma_px.is_finite() { c.psf_sigma_px.max(1.0) } else { 1.0 };
@@ -976,5 +1111,25 @@ impl Roi {
         let (x0, w, sx) = place(i, bx0, bx1);
         let (y0, h, sy) = place(j, by0, by1);
         Roi { x0, y0, w, h, shifted: sx || sy }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn consistent_width_takes_the_largest_agreeing_group() {
+        // Five stars near 1.0 px, four sharp contaminants near 0.6 px: the stars win.
+        let mut w = [0.6, 0.98, 0.62, 1.02, 0.58, 1.0, 0.61, 1.05, 0.97];
+        assert!((consistent_width(&mut w).unwrap() - 1.0).abs() < 1e-12);
+        // A tie goes to the wider group.
+        let mut w = [0.6, 0.61, 0.62, 1.0, 1.01, 1.02];
+        assert!((consistent_width(&mut w).unwrap() - 1.01).abs() < 1e-12);
+        // Fewer than three agree: none.
+        let mut w = [0.6, 1.0, 1.6, 2.5];
+        assert_eq!(consistent_width(&mut w), None);
+        assert_eq!(consistent_width(&mut []), None);
     }
 }

@@ -171,6 +171,82 @@ pub fn measure_checked(
     Some((c, q))
 }
 
+/// Least-squares PSF width (Gaussian sigma, pixels) of the star at the known position `(x, y)` on `stamp`: the
+/// pixel-integrated Gaussian `b + A g_s` (`b = noise.background_dn`) fitted in `(A, s)` by Gauss-Newton from
+/// `s0`, each pixel weighted by the noise model's variance at the current model. Unlike the second moments, the
+/// fit is not widened by the noise of the wing pixels (simulated 1 px PSF: moment widths 1.3-1.5 px at SNR 10-40,
+/// fitted 1.0). `None` when it does not converge within 12 steps, the amplitude is not positive or the width
+/// leaves `[0.3, min(w, h) / 3]`.
+pub fn fit_width(stamp: &Stamp<'_>, noise: &NoiseModel, x: f64, y: f64, s0: f64) -> Option<f64> {
+    let (w, h) = (stamp.w, stamp.h);
+    let hi = (w.min(h) as f64 / 3.0).max(0.3);
+    if !(x.is_finite() && y.is_finite() && s0.is_finite()) || w > MAX_STAMP_PX || h > MAX_STAMP_PX {
+        return None;
+    }
+    let (mut fx, mut fy) = ([0.0f64; MAX_STAMP_PX], [0.0f64; MAX_STAMP_PX]);
+    let (mut dx, mut dy) = ([0.0f64; MAX_STAMP_PX], [0.0f64; MAX_STAMP_PX]);
+    let (mut sx, mut sy) = ([0.0f64; MAX_STAMP_PX], [0.0f64; MAX_STAMP_PX]);
+    let b = noise.background_dn;
+    let mut s = s0.clamp(0.3, hi);
+    let mut amp = f64::NAN;
+    for _ in 0..12 {
+        axis_fractions(stamp.x0, w, x, s, &mut fx, &mut dx, &mut sx);
+        axis_fractions(stamp.y0, h, y, s, &mut fy, &mut dy, &mut sy);
+        if !amp.is_finite() {
+            // Start from the linear least-squares amplitude at s0.
+            let (mut num, mut den) = (0.0, 0.0);
+            for j in 0..h {
+                for i in 0..w {
+                    let v = stamp.v(i, j);
+                    if v.is_finite() {
+                        let u = fx[i] * fy[j];
+                        num += u * (v - b);
+                        den += u * u;
+                    }
+                }
+            }
+            amp = num / den;
+            if !(amp > 0.0) {
+                return None;
+            }
+        }
+        // Normal equations in (A, s).
+        let (mut aa, mut as_, mut ss, mut ra, mut rs) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for j in 0..h {
+            for i in 0..w {
+                let v = stamp.v(i, j);
+                if !v.is_finite() {
+                    continue;
+                }
+                let u = fx[i] * fy[j];
+                let ju = amp * (sx[i] * fy[j] + fx[i] * sy[j]);
+                let wt = 1.0 / noise.variance(amp * u);
+                let r = v - b - amp * u;
+                aa += wt * u * u;
+                as_ += wt * u * ju;
+                ss += wt * ju * ju;
+                ra += wt * u * r;
+                rs += wt * ju * r;
+            }
+        }
+        let det = aa * ss - as_ * as_;
+        if !(det > 0.0) {
+            return None;
+        }
+        let da = (ss * ra - as_ * rs) / det;
+        let ds = (aa * rs - as_ * ra) / det;
+        amp += da;
+        s = (s + ds.clamp(-0.5 * s, 0.5 * s)).clamp(0.3, hi);
+        if !(amp > 0.0) {
+            return None;
+        }
+        if ds.abs() < 1e-3 {
+            return (s > 0.3 && s < hi).then_some(s);
+        }
+    }
+    None
+}
+
 /// The reported 1-sigma: `sqrt(sigma_stat^2 max(1, chi2_red) + floor^2)` (a NaN `chi2_red` counts as 1).
 #[inline]
 pub fn honest_sigma(sigma_stat: f64, chi2_red: f64, floor_px: f64) -> f64 {
