@@ -48,6 +48,15 @@
 //! Hot path: every buffer lives in the tracker; from the second tracking frame on nothing is allocated per
 //! frame (measured by `crates/startrack-alloccheck`), unless the field holds more catalog stars than ever before.
 //!
+//! # Files
+//!
+//! - `mod.rs` (this file): the state machine ([`Tracker::step`]: reject, acquire, track, coast, reacquire) and
+//!   its outputs; it holds no physics of its own.
+//! - `step.rs`: one tracking frame, steps 1-6 above and the flux records of step 7 (the tracking stage, with its
+//!   windowed detector and every per-frame buffer).
+//! - `config.rs`: [`TrackerConfig`], its defaults and its checks.
+//! - [`acquire`], [`lis`]: the acquirers; [`rate`]: the rate filter.
+//!
 //! # Caveats
 //!
 //! The attitude is not smoothed (each frame's QUEST estimate is reported). The flux gate needs a few frames of
@@ -57,145 +66,31 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x <= y)` on purpose: it also rejects NaN
 
 pub mod acquire;
+mod config;
 pub mod lis;
 pub mod rate;
+mod step;
 
 use std::sync::Arc;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::attitude::{AttitudeEstimate, canonical, quest_estimate, reduced_chi_square};
+use crate::attitude::{canonical, reduced_chi_square};
 use crate::camera::Camera;
 use crate::catalog::Catalog;
+use crate::detect::Window;
 use crate::detect::image::AnyFrame;
-use crate::detect::{DetectConfig, Detector, Window, WindowResult, WindowStatus};
-use crate::error::{Error, Result, require_positive};
-use crate::field::{FieldScratch, FieldStar, stars_in_field_into};
-use crate::units::{DEG, angle_between};
+use crate::error::{Error, Result};
+use step::{Solved, TrackEnv, TrackStage};
 
 pub use acquire::{
     AcquireContext, AcquireFailure, AcquireOutcome, Acquirer, Acquisition, AttitudeHint, PriorAcquirer,
     PriorAcquirerConfig,
 };
+pub use config::TrackerConfig;
 pub use lis::{AnyAcquirer, LostInSpaceAcquirer};
 pub use rate::RateFilter;
-
-/// Tracker settings. [`Default`] gives the values documented on each field.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrackerConfig {
-    /// Detector settings for the windows (`roi_px`, estimator, threshold, gain).
-    pub detect: DetectConfig,
-    /// Faintest catalog star tracked, V magnitude (default 7).
-    pub mag_limit_v: f64,
-    /// Most stars tracked (windows) per frame, brightest first (default 20).
-    pub max_stars: usize,
-    /// Fewest matched stars for a valid attitude (default 4).
-    pub min_matches: usize,
-    /// Window half-size in prediction sigmas (default 5).
-    pub window_k_sigma: f64,
-    /// Largest window side, px, odd (default 41).
-    pub max_window_px: usize,
-    /// Centroid sigma assumed in the prediction, px (default 0.1).
-    pub centroid_sigma_px: f64,
-    /// Position gate in combined sigmas (default 5).
-    pub gate_k_sigma: f64,
-    /// Smallest position gate, px (default 1.0): absorbs camera-model and catalog errors.
-    pub gate_min_px: f64,
-    /// Largest flux ratio of a tracked star to its running flux (default 2).
-    pub flux_ratio_max: f64,
-    /// Largest flux ratio of a new star to the magnitude law of the tracked ones (default 4).
-    pub flux_ratio_new: f64,
-    /// Largest ratio of a star's measured PSF sigma to the frame median, either way (default 1.6).
-    pub psf_ratio_max: f64,
-    /// A neighbour at most this much fainter inside a window makes the star ambiguous, mag (default 2.5).
-    pub neighbour_delta_mag: f64,
-    /// Floor added in quadrature to each centroid sigma for QUEST, px (default 0.02).
-    pub sigma_floor_px: f64,
-    /// Outlier rejection after QUEST, residual in sigmas (default 5).
-    pub outlier_k_sigma: f64,
-    /// Largest reduced chi-square of the QUEST residuals (default 25): above it the frame is a residual jump.
-    pub max_chi2_reduced: f64,
-    /// Frames of coasting before the tracker declares itself lost (default 2).
-    pub max_coast_frames: u32,
-    /// Rate filter gain beta in (0, 1] (default 0.3).
-    pub rate_beta: f64,
-    /// Rate sigma assumed after an acquisition, rad/s (default 0.5 deg/s).
-    pub initial_rate_sigma_rad_s: f64,
-    /// Longest gap between two acquisitions for the rate to be set from their difference, s (default 2).
-    pub max_rate_init_gap_s: f64,
-}
-
-impl Default for TrackerConfig {
-    fn default() -> Self {
-        TrackerConfig {
-            detect: DetectConfig::default(),
-            mag_limit_v: 7.0,
-            max_stars: 20,
-            min_matches: 4,
-            window_k_sigma: 5.0,
-            max_window_px: 41,
-            centroid_sigma_px: 0.1,
-            gate_k_sigma: 5.0,
-            gate_min_px: 1.0,
-            flux_ratio_max: 2.0,
-            flux_ratio_new: 4.0,
-            psf_ratio_max: 1.6,
-            neighbour_delta_mag: 2.5,
-            sigma_floor_px: 0.02,
-            outlier_k_sigma: 5.0,
-            max_chi2_reduced: 25.0,
-            max_coast_frames: 2,
-            rate_beta: 0.3,
-            initial_rate_sigma_rad_s: 0.5 * DEG,
-            max_rate_init_gap_s: 2.0,
-        }
-    }
-}
-
-impl TrackerConfig {
-    /// Checks every field, naming the first bad one and its allowed range.
-    pub fn validate(&self) -> Result<()> {
-        self.detect.validate()?;
-        crate::error::require_finite("mag_limit_v", self.mag_limit_v)?;
-        if !(3..=1000).contains(&self.max_stars) {
-            return Err(Error::invalid("max_stars", self.max_stars, "3..=1000"));
-        }
-        if !(3..=self.max_stars).contains(&self.min_matches) {
-            return Err(Error::invalid("min_matches", self.min_matches, "3..=max_stars"));
-        }
-        require_positive("window_k_sigma", self.window_k_sigma)?;
-        if self.max_window_px % 2 == 0 || !(self.detect.roi_px + 2..=1023).contains(&self.max_window_px) {
-            return Err(Error::invalid("max_window_px", self.max_window_px, "odd, roi_px + 2 ..= 1023"));
-        }
-        require_positive("centroid_sigma_px", self.centroid_sigma_px)?;
-        require_positive("gate_k_sigma", self.gate_k_sigma)?;
-        require_positive("gate_min_px", self.gate_min_px)?;
-        for (name, v) in [
-            ("flux_ratio_max", self.flux_ratio_max),
-            ("flux_ratio_new", self.flux_ratio_new),
-            ("psf_ratio_max", self.psf_ratio_max),
-        ] {
-            if !(v.is_finite() && v > 1.0) {
-                return Err(Error::invalid(name, v, "finite and > 1"));
-            }
-        }
-        if !(self.neighbour_delta_mag.is_finite() && self.neighbour_delta_mag >= 0.0) {
-            return Err(Error::invalid("neighbour_delta_mag", self.neighbour_delta_mag, "finite and >= 0"));
-        }
-        require_positive("sigma_floor_px", self.sigma_floor_px)?;
-        require_positive("outlier_k_sigma", self.outlier_k_sigma)?;
-        require_positive("max_chi2_reduced", self.max_chi2_reduced)?;
-        if self.max_coast_frames > 1000 {
-            return Err(Error::invalid("max_coast_frames", self.max_coast_frames, "0..=1000"));
-        }
-        if !(self.rate_beta > 0.0 && self.rate_beta <= 1.0) {
-            return Err(Error::invalid("rate_beta", self.rate_beta, "in (0, 1]"));
-        }
-        require_positive("initial_rate_sigma_rad_s", self.initial_rate_sigma_rad_s)?;
-        require_positive("max_rate_init_gap_s", self.max_rate_init_gap_s)?;
-        Ok(())
-    }
-}
+pub use step::MAX_TRACK_CHANCE_PROBABILITY;
 
 /// The label of one output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -261,41 +156,6 @@ pub enum TrackFailure {
         /// The previous frame's time, s.
         previous_s: f64,
     },
-}
-
-/// A tracked frame is valid only when its matches are unlikely by chance: `P(X >= n - 2) <` this, `X ~
-/// Binomial(N - 2, p)`: two matches fix a rotation, and each of the other `N - 2` measured windows then holds a star
-/// of the field within the fit's largest residual `r` (at least `gate_min_px`) of its prediction with probability
-/// `p = min(1, rho pi r^2)` (`rho` the density of the field's catalog stars down to `mag_limit_v +
-/// neighbour_delta_mag` over the sensor); `n` the matches. A fit to well-predicted stars has `r` of a pixel or two
-/// and passes with any gate (20 of 20 windows right after an acquisition: far below 1e-40); in a dense field whose
-/// windows each hold several stars, a handful of neighbours that fit a wrong rotation to a few pixels does not (a
-/// 256 px field tracked 1.05 deg off with 4 of 12 windows matched, found by the `track` fuzz target).
-pub const MAX_TRACK_CHANCE_PROBABILITY: f64 = 1e-6;
-
-/// `P(X >= k)` for `X ~ Binomial(n, p)` (`p` clamped to [0, 1]; 1 for `k = 0`, 0 for `k > n`), summed from the
-/// `k`-th term in log space (no overflow for any `n`).
-fn binomial_tail(n: usize, p: f64, k: usize) -> f64 {
-    let p = if p.is_nan() { 1.0 } else { p.clamp(0.0, 1.0) };
-    if k == 0 {
-        return 1.0;
-    }
-    if k > n || p == 0.0 {
-        return 0.0;
-    }
-    if p == 1.0 {
-        return 1.0;
-    }
-    // ln C(n, k) + k ln p + (n - k) ln (1 - p), then the ratio recurrence of the terms.
-    let ln_c: f64 = (0..k).map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln()).sum();
-    let mut term = (ln_c + k as f64 * p.ln() + (n - k) as f64 * (1.0 - p).ln()).exp();
-    let mut sum = 0.0;
-    let odds = p / (1.0 - p);
-    for j in k..=n {
-        sum += term;
-        term *= (n - j) as f64 / (j + 1) as f64 * odds;
-    }
-    sum.min(1.0)
 }
 
 impl TrackFailure {
@@ -369,6 +229,8 @@ pub struct TrackedStar {
     pub matched: bool,
 }
 
+/// The last valid attitude: `cam_from_icrs`, its covariance (camera frame, rad^2), its time (s), and whether it
+/// came from an acquisition.
 #[derive(Debug, Clone, Copy)]
 struct Valid {
     cam_from_icrs: UnitQuaternion<f64>,
@@ -377,19 +239,12 @@ struct Valid {
     acquired: bool,
 }
 
-#[derive(Debug, Clone, Copy)]
-struct FluxRecord {
-    catalog_index: usize,
-    flux_dn: f64,
-}
-
 /// The tracker: call [`Tracker::step`] once per frame, in time order.
 pub struct Tracker<A: Acquirer> {
     cfg: TrackerConfig,
     catalog: Arc<Catalog>,
     camera: Camera,
     acquirer: A,
-    detector: Detector,
     rate: RateFilter,
     valid: Option<Valid>,
     last_time_s: Option<f64>,
@@ -399,37 +254,16 @@ pub struct Tracker<A: Acquirer> {
     coast: u32,
     /// The last valid attitude and the rate at that time, kept after a loss to give acquisitions a hint.
     hint_source: Option<(Valid, Vector3<f64>)>,
-    // Scratch (reused every frame).
-    field_scratch: FieldScratch,
-    field: Vec<FieldStar>,
-    stars: Vec<TrackedStar>,
-    windows: Vec<Window>,
-    results: Vec<WindowResult>,
-    psf: Vec<f64>,
-    meas_sigma: Vec<f64>,
-    psf_sigma: Vec<f64>,
-    used: Vec<usize>,
-    v_cam: Vec<Vector3<f64>>,
-    v_icrs: Vec<Vector3<f64>>,
-    sigma_rad: Vec<f64>,
-    flux: Vec<FluxRecord>,
-    flux_next: Vec<FluxRecord>,
-    law: Vec<f64>,
-}
-
-struct Solved {
-    estimate: AttitudeEstimate,
-    rms_rad: f64,
-    chi2: f64,
+    /// The tracking frame: its detector and buffers (reused every frame).
+    stage: TrackStage,
 }
 
 impl<A: Acquirer> Tracker<A> {
     /// A tracker for `camera` over `catalog`, acquiring with `acquirer`. Errors name a bad setting.
     pub fn new(cfg: TrackerConfig, catalog: Arc<Catalog>, camera: Camera, acquirer: A) -> Result<Self> {
         cfg.validate()?;
-        let n = cfg.max_stars;
         Ok(Tracker {
-            detector: Detector::new(cfg.detect)?,
+            stage: TrackStage::new(&cfg)?,
             rate: RateFilter::new(cfg.rate_beta, cfg.initial_rate_sigma_rad_s),
             cfg,
             catalog,
@@ -441,23 +275,6 @@ impl<A: Acquirer> Tracker<A> {
             prev_sample: Vec::with_capacity(FRAME_SAMPLE_PX),
             coast: 0,
             hint_source: None,
-            field_scratch: FieldScratch::default(),
-            field: Vec::new(),
-            // Every per-star buffer holds at most `max_stars` entries: sized once here, so only the field
-            // buffers (catalog-dependent) grow, on the first tracking frames.
-            stars: Vec::with_capacity(n),
-            windows: Vec::with_capacity(n),
-            results: Vec::with_capacity(n),
-            psf: Vec::with_capacity(n),
-            meas_sigma: Vec::with_capacity(n),
-            psf_sigma: Vec::with_capacity(n),
-            used: Vec::with_capacity(n),
-            v_cam: Vec::with_capacity(n),
-            v_icrs: Vec::with_capacity(n),
-            sigma_rad: Vec::with_capacity(n),
-            flux: Vec::with_capacity(n),
-            flux_next: Vec::with_capacity(n),
-            law: Vec::with_capacity(n),
         })
     }
 
@@ -478,12 +295,12 @@ impl<A: Acquirer> Tracker<A> {
 
     /// The stars of the last tracking frame: every window, with prediction, measurement and whether it was used.
     pub fn tracked_stars(&self) -> &[TrackedStar] {
-        &self.stars
+        &self.stage.stars
     }
 
     /// The windows read in the last tracking frame.
     pub fn windows(&self) -> &[Window] {
-        &self.windows
+        &self.stage.windows
     }
 
     /// The current rate filter.
@@ -498,9 +315,9 @@ impl<A: Acquirer> Tracker<A> {
         self.coast = 0;
         self.hint_source = None;
         self.rate.reset(self.cfg.initial_rate_sigma_rad_s);
-        self.flux.clear();
-        self.stars.clear();
-        self.windows.clear();
+        self.stage.flux.clear();
+        self.stage.stars.clear();
+        self.stage.windows.clear();
     }
 
     /// Processes one frame taken at `time_s` (seconds, increasing). Errors (not outcomes): a frame whose size
@@ -542,11 +359,12 @@ impl<A: Acquirer> Tracker<A> {
             let prev = hint.zip(self.hint_source.map(|(v, _)| Valid { acquired: false, ..v }));
             return Ok(self.acquire(frame, time_s, prev));
         };
-        match self.track(frame, time_s, &valid) {
+        let env = TrackEnv { cfg: &self.cfg, catalog: &self.catalog, camera: &self.camera, rate: &self.rate };
+        match self.stage.track(&env, frame, time_s, &valid) {
             Ok((pred, solved)) => {
                 let dt = time_s - valid.time_s;
                 self.rate.update(&pred, &solved.estimate.cam_from_icrs, dt);
-                self.update_flux_records();
+                self.stage.update_flux_records(&self.catalog);
                 self.valid = Some(Valid {
                     cam_from_icrs: solved.estimate.cam_from_icrs,
                     covariance: solved.estimate.covariance_cam_rad2,
@@ -554,7 +372,7 @@ impl<A: Acquirer> Tracker<A> {
                     acquired: false,
                 });
                 self.coast = 0;
-                Ok(self.output_valid(time_s, TrackState::Tracking, &solved, self.stars.len(), None))
+                Ok(self.output_valid(time_s, TrackState::Tracking, &solved, self.stage.stars.len(), None))
             }
             Err(why) => {
                 if !valid.acquired && self.coast < self.cfg.max_coast_frames {
@@ -567,8 +385,8 @@ impl<A: Acquirer> Tracker<A> {
                         covariance_cam_rad2: cov,
                         omega_cam_rad_s: self.rate.omega_cam_rad_s(),
                         omega_sigma_rad_s: self.rate.sigma_rad_s(),
-                        n_matched: self.stars.iter().filter(|s| s.matched).count(),
-                        n_windows: self.stars.len(),
+                        n_matched: self.stage.stars.iter().filter(|s| s.matched).count(),
+                        n_windows: self.stage.stars.len(),
                         rms_residual_rad: f64::NAN,
                         chi2_reduced: f64::NAN,
                         failure: Some(why),
@@ -621,8 +439,8 @@ impl<A: Acquirer> Tracker<A> {
             AcquireContext { catalog: &self.catalog, camera: &self.camera, time_s, hint: previous.map(|(h, _)| h) };
         let outcome = self.acquirer.acquire(frame, &ctx);
         self.coast = 0;
-        self.stars.clear();
-        self.windows.clear();
+        self.stage.stars.clear();
+        self.stage.windows.clear();
         match outcome {
             AcquireOutcome::Acquired(a) => {
                 let q = canonical(a.estimate.cam_from_icrs);
@@ -635,7 +453,7 @@ impl<A: Acquirer> Tracker<A> {
                     }
                     _ => self.rate.reset(self.cfg.initial_rate_sigma_rad_s),
                 }
-                self.flux.clear();
+                self.stage.flux.clear();
                 self.valid = Some(Valid {
                     cam_from_icrs: q,
                     covariance: a.estimate.covariance_cam_rad2,
@@ -669,250 +487,6 @@ impl<A: Acquirer> Tracker<A> {
                     failure: Some(TrackFailure::Acquisition(f)),
                 }
             }
-        }
-    }
-
-    /// Expected flux of a star of magnitude `mag` from the tracked population (`None` without history).
-    fn flux_law(&self) -> Option<f64> {
-        (self.law.len() >= 3).then(|| {
-            let n = self.law.len();
-            let mut sorted_mid = self.law[n / 2];
-            // `law` is sorted by update_flux_records.
-            if n % 2 == 0 {
-                sorted_mid = 0.5 * (self.law[n / 2 - 1] + self.law[n / 2]);
-            }
-            sorted_mid
-        })
-    }
-
-    fn running_flux(&self, catalog_index: usize) -> Option<f64> {
-        self.flux.binary_search_by(|r| r.catalog_index.cmp(&catalog_index)).ok().map(|i| self.flux[i].flux_dn)
-    }
-
-    fn update_flux_records(&mut self) {
-        self.flux_next.clear();
-        self.law.clear();
-        for s in &self.stars {
-            if !s.matched {
-                continue;
-            }
-            let f = match self.running_flux(s.catalog_index) {
-                Some(old) => 0.7 * old + 0.3 * s.flux_dn,
-                None => s.flux_dn,
-            };
-            self.flux_next.push(FluxRecord { catalog_index: s.catalog_index, flux_dn: f });
-            let mag = f64::from(self.catalog.mag_v()[s.catalog_index]);
-            self.law.push(f * 10f64.powf(0.4 * mag));
-        }
-        self.flux_next.sort_unstable_by_key(|r| r.catalog_index);
-        self.law.sort_unstable_by(f64::total_cmp);
-        std::mem::swap(&mut self.flux, &mut self.flux_next);
-    }
-
-    #[allow(clippy::too_many_lines)]
-    fn track(
-        &mut self,
-        frame: &AnyFrame<'_>,
-        time_s: f64,
-        valid: &Valid,
-    ) -> std::result::Result<(UnitQuaternion<f64>, Solved), TrackFailure> {
-        let cfg = self.cfg;
-        let dt = time_s - valid.time_s;
-        let q_pred = self.rate.predict(&valid.cam_from_icrs, dt);
-        let f_px = self.camera.params().focal_length_px;
-        let c_px = self.camera.params().principal_point_px;
-        let var_rate = self.rate.variance_rad2_s2();
-        let p = &valid.covariance;
-        let s_cross2 = 0.5 * (p[(0, 0)] + p[(1, 1)]) + 0.5 * (var_rate.x + var_rate.y) * dt * dt;
-        let s_roll2 = p[(2, 2)] + var_rate.z * dt * dt;
-        self.stars.clear();
-        self.windows.clear();
-        let neighbour_limit = cfg.mag_limit_v + cfg.neighbour_delta_mag;
-        if stars_in_field_into(
-            &self.catalog,
-            &self.camera,
-            &q_pred,
-            Some(neighbour_limit),
-            &mut self.field_scratch,
-            &mut self.field,
-        )
-        .is_err()
-        {
-            return Err(TrackFailure::TooFewMatches { matched: 0 });
-        }
-        // 1-2: predictions and windows.
-        let roi = cfg.detect.roi_px;
-        for (k, fs) in self.field.iter().enumerate() {
-            if self.stars.len() >= cfg.max_stars {
-                break;
-            }
-            if f64::from(fs.mag_v) > cfg.mag_limit_v {
-                break; // brightest first: the rest are fainter
-            }
-            let (dx, dy) = (fs.pixel[0] - c_px[0], fs.pixel[1] - c_px[1]);
-            let r2 = dx * dx + dy * dy;
-            let s_pred = (f_px * f_px * s_cross2 + r2 * s_roll2 + cfg.centroid_sigma_px * cfg.centroid_sigma_px).sqrt();
-            let grow = (cfg.window_k_sigma * s_pred).ceil().min(1e6) as usize;
-            let side = (roi + 2 * grow).clamp(roi + 2, cfg.max_window_px) | 1;
-            let reach = side as f64 / 2.0 + 1.0;
-            let ambiguous = self.field.iter().enumerate().any(|(j, o)| {
-                j != k
-                    && f64::from(o.mag_v) <= f64::from(fs.mag_v) + cfg.neighbour_delta_mag
-                    && (o.pixel[0] - fs.pixel[0]).abs() < reach
-                    && (o.pixel[1] - fs.pixel[1]).abs() < reach
-            });
-            if ambiguous {
-                continue;
-            }
-            let Ok(win) = Window::around(fs.pixel[0], fs.pixel[1], side) else { continue };
-            self.windows.push(win);
-            self.stars.push(TrackedStar {
-                catalog_index: fs.catalog_index,
-                hip: fs.hip,
-                predicted_px: fs.pixel,
-                measured_px: [f64::NAN, f64::NAN],
-                sigma_pred_px: s_pred,
-                window_px: side,
-                flux_dn: f64::NAN,
-                matched: false,
-            });
-        }
-        // 3: windowed centroiding.
-        self.detector.measure_windows_any(frame, &self.windows, &mut self.results);
-        // 4: gates.
-        let law = self.flux_law();
-        let first_frame = self.flux.is_empty();
-        let area_px2 = f64::from(self.camera.width_px()) * f64::from(self.camera.height_px());
-        let rho = self.field.len() as f64 / area_px2;
-        let mut chance_windows = 0usize;
-        self.psf.clear();
-        self.meas_sigma.clear();
-        self.psf_sigma.clear();
-        for k in 0..self.stars.len() {
-            self.meas_sigma.push(f64::NAN);
-            self.psf_sigma.push(f64::NAN);
-            let res = self.results[k];
-            let (WindowStatus::Measured, Some(m)) = (res.status, res.star) else { continue };
-            let s = &mut self.stars[k];
-            s.measured_px = [m.x_px, m.y_px];
-            s.flux_dn = m.flux_dn;
-            let sm = if m.sigma_px.is_finite() { m.sigma_px } else { 1.0 };
-            let gate = (cfg.gate_k_sigma * s.sigma_pred_px.hypot(sm)).max(cfg.gate_min_px);
-            chance_windows += 1;
-            let (ex, ey) = (m.x_px - s.predicted_px[0], m.y_px - s.predicted_px[1]);
-            if !(ex * ex + ey * ey <= gate * gate) {
-                continue;
-            }
-            if !first_frame {
-                let reference = match self.flux.binary_search_by(|r| r.catalog_index.cmp(&s.catalog_index)) {
-                    Ok(i) => Some((self.flux[i].flux_dn, cfg.flux_ratio_max)),
-                    Err(_) => law.map(|l| {
-                        (l * 10f64.powf(-0.4 * f64::from(self.catalog.mag_v()[s.catalog_index])), cfg.flux_ratio_new)
-                    }),
-                };
-                if let Some((f_ref, ratio)) = reference {
-                    let q = m.flux_dn / f_ref;
-                    if !(q <= ratio && q >= 1.0 / ratio) {
-                        continue;
-                    }
-                }
-            }
-            s.matched = true;
-            self.meas_sigma[k] = sm;
-            self.psf_sigma[k] = m.psf_sigma_px;
-            if m.psf_sigma_px.is_finite() {
-                self.psf.push(m.psf_sigma_px);
-            }
-        }
-        // Shape gate against the frame median.
-        if self.psf.len() >= 3 {
-            self.psf.sort_unstable_by(f64::total_cmp);
-            let med = self.psf[self.psf.len() / 2];
-            for k in 0..self.stars.len() {
-                let ps = self.psf_sigma[k];
-                if self.stars[k].matched
-                    && ps.is_finite()
-                    && !(ps <= med * cfg.psf_ratio_max && ps * cfg.psf_ratio_max >= med)
-                {
-                    self.stars[k].matched = false;
-                }
-            }
-        }
-        // Double matches: two windows on one spot.
-        for a in 0..self.stars.len() {
-            for b in a + 1..self.stars.len() {
-                let (sa, sb) = (&self.stars[a], &self.stars[b]);
-                if sa.matched && sb.matched {
-                    let (dx, dy) = (sa.measured_px[0] - sb.measured_px[0], sa.measured_px[1] - sb.measured_px[1]);
-                    if dx * dx + dy * dy < 4.0 {
-                        self.stars[a].matched = false;
-                        self.stars[b].matched = false;
-                    }
-                }
-            }
-        }
-        // 5: QUEST with outlier rejection.
-        self.used.clear();
-        self.v_cam.clear();
-        self.v_icrs.clear();
-        self.sigma_rad.clear();
-        for k in 0..self.stars.len() {
-            let s = &self.stars[k];
-            if !s.matched {
-                continue;
-            }
-            let Ok(ray) = self.camera.pixel_to_ray(s.measured_px) else {
-                self.stars[k].matched = false;
-                continue;
-            };
-            self.used.push(k);
-            self.v_cam.push(ray);
-            self.v_icrs.push(self.catalog.v_icrs()[s.catalog_index]);
-            self.sigma_rad.push(self.meas_sigma[k].hypot(cfg.sigma_floor_px) / f_px);
-        }
-        loop {
-            let n = self.used.len();
-            if n < cfg.min_matches {
-                return Err(TrackFailure::TooFewMatches { matched: n });
-            }
-            let Ok(est) = quest_estimate(&self.v_cam, &self.v_icrs, &self.sigma_rad) else {
-                return Err(TrackFailure::Degenerate);
-            };
-            let (mut worst, mut worst_i, mut chi, mut sum2, mut max_e) = (0.0f64, 0usize, 0.0, 0.0, 0.0f64);
-            for i in 0..n {
-                let e = angle_between(&self.v_cam[i], &(est.cam_from_icrs * self.v_icrs[i]));
-                max_e = max_e.max(e);
-                let z = e / self.sigma_rad[i];
-                chi += z * z;
-                sum2 += e * e;
-                if z > worst {
-                    worst = z;
-                    worst_i = i;
-                }
-            }
-            if worst > cfg.outlier_k_sigma && n > cfg.min_matches {
-                let k = self.used[worst_i];
-                self.stars[k].matched = false;
-                self.used.swap_remove(worst_i);
-                self.v_cam.swap_remove(worst_i);
-                self.v_icrs.swap_remove(worst_i);
-                self.sigma_rad.swap_remove(worst_i);
-                continue;
-            }
-            let chi2 = chi / (2 * n - 3) as f64;
-            if !(chi2 <= cfg.max_chi2_reduced) {
-                return Err(TrackFailure::ResidualJump { chi2_reduced: chi2 });
-            }
-            // Chance: two matches fix a rotation; each other measured window must then hold a star of the field
-            // within the fit's largest residual of its prediction.
-            let r_px = (max_e * f_px).max(cfg.gate_min_px);
-            let p_win = (rho * std::f64::consts::PI * r_px * r_px).min(1.0);
-            let chance = binomial_tail(chance_windows.saturating_sub(2), p_win, n.saturating_sub(2));
-            if !(chance < MAX_TRACK_CHANCE_PROBABILITY) {
-                return Err(TrackFailure::ChanceMatches { probability: chance });
-            }
-            let rms_rad = (sum2 / n as f64).sqrt();
-            return Ok((q_pred, Solved { estimate: est, rms_rad, chi2 }));
         }
     }
 }
@@ -968,22 +542,5 @@ fn frame_size(frame: &AnyFrame<'_>) -> (usize, usize) {
         AnyFrame::U16(f) => (f.width(), f.height()),
         AnyFrame::F32(f) => (f.width(), f.height()),
         AnyFrame::F64(f) => (f.width(), f.height()),
-    }
-}
-
-#[cfg(test)]
-mod chance_tests {
-    use super::binomial_tail;
-
-    #[test]
-    fn binomial_tail_matches_direct_sums() {
-        // P(X >= 2), n = 4, p = 0.5: (6 + 4 + 1) / 16.
-        assert!((binomial_tail(4, 0.5, 2) - 11.0 / 16.0).abs() < 1e-15);
-        assert!((binomial_tail(20, 0.27, 20) - 0.27f64.powi(20)).abs() < 1e-25);
-        assert_eq!(binomial_tail(12, 1.0, 4), 1.0);
-        assert_eq!(binomial_tail(12, 0.3, 0), 1.0);
-        assert_eq!(binomial_tail(3, 0.3, 4), 0.0);
-        assert_eq!(binomial_tail(3, 0.0, 1), 0.0);
-        assert!((binomial_tail(1000, 1e-3, 4) - 0.01893).abs() < 1e-4); // ~ Poisson(1) tail
     }
 }
