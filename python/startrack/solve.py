@@ -319,6 +319,41 @@ def _as_camera(camera: Any) -> Camera | None:
     raise InvalidParameterError(f"camera must be a Camera or a CameraDescription, got {type(camera).__name__}")
 
 
+def _check_args(integers: dict[str, Any] = {}, numbers: dict[str, Any] = {}) -> None:  # noqa: B006 (never mutated)
+    """InvalidParameterError naming the argument for a value of the wrong type (a bool, a string, 1.5 for an
+    integer, an integer beyond the core's 64 bits); None passes. Ranges are the core's to check."""
+    for name, v in integers.items():
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or
+                              not -(2**63) <= int(v) < 2**63):
+            raise InvalidParameterError(f"invalid {name} = {v!r}: must be an integer")
+    for name, v in numbers.items():
+        if v is None:
+            continue
+        try:
+            ok = not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating)) and float(v) == v
+        except OverflowError:  # an integer beyond the float range
+            ok = False
+        if not (ok or (isinstance(v, (float, np.floating)) and math.isnan(v))):
+            raise InvalidParameterError(f"invalid {name} = {v!r:.40}: must be a number")
+
+
+def _centroid_array(xy_px: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``xy_px`` as an (N, 2) float64 array; InvalidParameterError for another shape or a non-numeric type (the
+    old ``reshape(-1, 2)`` read an (N, 3) table as pairs, and a complex array lost its imaginary part)."""
+    a = np.asarray(xy_px) if not isinstance(xy_px, np.ndarray) else xy_px
+    if a.size == 0:
+        return np.zeros((0, 2))
+    ok = a.ndim == 2 and a.shape[1] == 2 and (a.dtype.kind in "uif" or a.dtype.kind == "O")
+    try:
+        out = np.asarray(a, dtype=np.float64) if ok else None
+    except (TypeError, ValueError):
+        out = None
+    if out is None:
+        raise InvalidParameterError(f"invalid xy_px: must be an (N, 2) array of numbers (x, y), got {a.dtype} of "
+                                    f"shape {a.shape}")
+    return out
+
+
 def solve_centroids(
     xy_px: npt.ArrayLike,
     *,
@@ -353,8 +388,12 @@ def solve_centroids(
     SolveResult
         ``status`` says whether it solved; failing to solve is not an exception.
     """
+    _check_args({"width_px": width_px, "height_px": height_px},
+                {"fov_deg": fov_deg, "fov_max_error_deg": fov_max_error_deg, "timeout_s": timeout_s})
+    if solver is not None and not isinstance(solver, Solver):
+        raise InvalidParameterError(f"solver must be a Solver, got {type(solver).__name__}")
     s = default_solver() if solver is None else solver
-    xy = np.asarray(xy_px, dtype=np.float64).reshape(-1, 2)
+    xy = _centroid_array(xy_px)
     cam = _as_camera(camera)
     if cam is not None:
         if fov_deg is not None:
@@ -673,6 +712,10 @@ def solve_image(
     from startrack.io import load_image
 
     t0 = time.perf_counter()
+    _check_args({"max_centroids": max_centroids}, {"fov_deg": fov_deg, "fov_max_error_deg": fov_max_error_deg,
+                                                   "timeout_s": timeout_s, "gain_e_per_dn": gain_e_per_dn})
+    if solver is not None and not isinstance(solver, Solver):
+        raise InvalidParameterError(f"solver must be a Solver, got {type(solver).__name__}")
     if detect_options is None:
         detect_options = DetectOptions(max_stars=int(max_centroids))
     elif max_centroids != DEFAULT_MAX_CENTROIDS and max_centroids != detect_options.max_stars:
@@ -683,10 +726,16 @@ def solve_image(
         data, saturation = loaded.pixels, loaded.saturation_dn
     else:
         data = np.asarray(image)
-    if data.ndim == 3:
-        data = data.mean(axis=2)
+    from startrack._core import MAX_FRAME_PX
+
+    if data.ndim in (2, 3) and data.shape[0] * data.shape[1] > MAX_FRAME_PX:  # before any copy (a broadcast view)
+        raise InvalidParameterError(f"invalid image of {data.shape[1]} x {data.shape[0]} pixels: at most "
+                                    f"{MAX_FRAME_PX} pixels (100 Mpx) are accepted")
+    if data.ndim == 3 and data.shape[2] in (3, 4):  # RGB(A), channels last; alpha is not light
+        data = data[..., :3].mean(axis=2)
     if data.ndim != 2:
-        raise InvalidParameterError(f"image must be 2-D (or RGB), got shape {data.shape}")
+        raise InvalidParameterError(f"invalid image shape {data.shape}: must be (rows, columns), or (rows, columns, "
+                                    "3 or 4) for RGB(A)")
     h, w = data.shape
     cam = _as_camera(camera)
     if cam is not None and (fov_deg is not None or scale_arcsec_per_px is not None):
