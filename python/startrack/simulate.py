@@ -179,7 +179,35 @@ def _camera_desc(camera: CameraDescription | str | os.PathLike[str] | None) -> C
         return default_camera()
     if isinstance(camera, CameraDescription):
         return camera
+    if not isinstance(camera, (str, os.PathLike)):
+        raise InvalidParameterError(f"invalid camera = {camera!r:.60}: must be a CameraDescription or the path of a "
+                                    "camera file")
     return load_camera(camera)
+
+
+def _check_seed(name: str, seed: object) -> None:
+    """InvalidParameterError naming ``name`` unless ``seed`` is an integer in 0..2^64-1 (the simulator's u64)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise InvalidParameterError(f"invalid {name} = {seed!r:.40}: must be an integer in 0..2^64-1")
+
+
+def _check_windows(windows: object) -> list[tuple[int, int, int, int]] | None:
+    """Readout windows as (x0, y0, width, height) tuples of integers >= 0 and < 2^32 (the simulator checks that
+    they lie on the frame)."""
+    if windows is None:
+        return None
+    try:
+        out = [tuple(w) for w in windows]  # type: ignore[attr-defined]
+    except TypeError:
+        out = []
+        ok = False
+    else:
+        ok = all(len(w) == 4 and all(not isinstance(v, bool) and isinstance(v, (int, np.integer)) and 0 <= v < 2**32
+                                     for v in w) for w in out)
+    if not ok:
+        raise InvalidParameterError(f"invalid windows = {windows!r:.60}: must be (x0, y0, width, height) tuples of "
+                                    "integers in 0..2^32, pixels")
+    return [tuple(int(v) for v in w) for w in out]  # type: ignore[misc]
 
 
 def _padded_camera(cam: Camera, margin_px: int) -> Camera | None:
@@ -239,6 +267,9 @@ class FrameSimulator:
             )
         if mag_limit_v is not None and not (isinstance(mag_limit_v, (int, float)) and math.isfinite(mag_limit_v)):
             raise InvalidParameterError(f"invalid mag_limit_v = {mag_limit_v!r}: must be a finite number")
+        _check_seed("fixed_pattern_seed", fixed_pattern_seed)
+        if catalog is not None and not isinstance(catalog, Catalog):
+            raise InvalidParameterError(f"invalid catalog = {catalog!r:.60}: must be a Catalog (load_catalog(path))")
         self.sensor = s
         self.hot_pixels = bool(hot_pixels)
         self.cosmic_rays = bool(cosmic_rays)
@@ -307,7 +338,13 @@ class FrameSimulator:
         SimulatedFrame
         """
         cam = self.camera.camera
-        rate = None if rate_cam_rad_s is None else np.asarray(rate_cam_rad_s, dtype=np.float64)
+        _check_seed("seed", seed)
+        windows = _check_windows(windows)
+        try:
+            rate = None if rate_cam_rad_s is None else np.asarray(rate_cam_rad_s, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"invalid rate_cam_rad_s = {rate_cam_rad_s!r:.60}: must be 3 finite "
+                                        "numbers, rad/s") from None
         if rate is not None and (rate.shape != (3,) or not np.all(np.isfinite(rate))):
             raise InvalidParameterError(
                 f"invalid rate_cam_rad_s = {rate.tolist()}: must be 3 finite numbers, rad/s")

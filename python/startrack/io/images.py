@@ -18,6 +18,7 @@ colour TIFFs faithfully (it reduces them to 8 bits or refuses them).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -292,15 +293,22 @@ def load_image(path: str | Path) -> LoadedImage:
     ImageFileError
         Missing file, unsupported ending or pixel layout, unreadable content.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise ImageFileError(f"invalid image path = {path!r:.60}: must be a str or os.PathLike")
     p = Path(path)
     name = p.name.lower()
     if not p.is_file():
         raise ImageFileError(f"{p}: no such file")
+    loaded = None
     if name.endswith(_FITS_SUFFIXES):
-        return _load_fits(p)
+        loaded = _load_fits(p)
     for suffix, fmt in ((".tif", "tiff"), (".tiff", "tiff"), (".png", "png"), (".jpg", "jpeg"), (".jpeg", "jpeg"), (".bmp", "bmp")):
-        if name.endswith(suffix):
-            return _load_pillow(p, fmt)
+        if loaded is None and name.endswith(suffix):
+            loaded = _load_pillow(p, fmt)
+    if loaded is not None:
+        if loaded.pixels.size == 0:  # a FITS axis of length 0
+            raise ImageFileError(f"{p}: the image has no pixels ({loaded.pixels.shape[1]} x {loaded.pixels.shape[0]})")
+        return loaded
     raise ImageFileError(f"{p}: unsupported image format {p.suffix!r}; supported: {', '.join(SUPPORTED_SUFFIXES)}")
 
 
