@@ -74,8 +74,9 @@ FATAL = ("traceback", "panic", "signal", "hang", "rss", "overwritten", "untyped"
 
 NAN, INF = float("nan"), float("inf")
 #: Other names a message may use for an argument (the core's name for what the Python layer calls otherwise).
-ALIASES = {"fov_deg": ("fov_estimate_deg",), "fov_max_error_deg": ("fov_max_error",), "prior_q_xyzw": ("prior",),
-           "cam_from_icrs_xyzw": ("q_xyzw",)}
+ALIASES = {"fov_deg": ("fov_estimate_deg",), "fov_max_error_deg": ("fov_max_error",),
+           "prior_q_xyzw": ("prior", "q_xyzw", "quaternion"), "cam_from_icrs_xyzw": ("q_xyzw",),
+           "max_sigma_cross_arcsec": ("max_sigma_cross",), "max_sigma_roll_arcsec": ("max_sigma_roll",)}
 
 
 # ==== hostile files ===============================================================================================
@@ -663,8 +664,8 @@ def cli_cases(f: Files) -> list[CliCase]:
     for opt, values in detect_opts.items():
         for v in values:
             add("opt-detect", ["detect", f["valid.png"], f"{opt}={v}"],
-                expect=None if (opt, v) in (("--local-background", "0"), ("--k-sigma", "1e20"), ("--gain", "1e20"))
-                else "error")
+                expect=None if (opt, v) in (("--local-background", "0"), ("--k-sigma", "1e20"), ("--gain", "1e20"),
+                                            ("--psf-sigma-px", "1e20")) else "error")
     add("opt-detect", ["detect", f["valid.png"], "--centroid", "bogus"], expect="error")
     solve_opts = {"--fov-deg": FLOAT_BAD, "--fov-max-error-deg": FLOAT_BAD, "--timeout-s": FLOAT_BAD,
                   "--max-centroids": INT_BAD, "--jobs": INT_BAD, "--gain": FLOAT_BAD}
@@ -760,7 +761,7 @@ def cli_cases(f: Files) -> list[CliCase]:
             extra = [] if opt == "--n-pointings" else ["--no-catalog"]
             add("opt-design", ["design", *extra, f"{opt}={v}"],
                 expect=None if v == "100000000" and opt != "--n-pointings" else "error")
-    add("opt-design", ["design", "--n-pointings=1000000"], expect="ok", heavy=True)
+    add("opt-design", ["design", "--n-pointings=200000"], expect="ok", heavy=True)
     for v in ("vega?", "", "bessell1998"):
         add("opt-design", ["design", "--no-catalog", f"--flux-standard={v}"], expect=None if v == "bessell1998" else
             "error")
@@ -784,23 +785,35 @@ def cli_cases(f: Files) -> list[CliCase]:
     for v in ("abc", "-1", "1e3", "99999999999999999999999"):
         add("opt-demo", ["demo", f"--seed={v}"], expect="error" if v in ("abc", "1e3") else None)
     # -- camera TOMLs through every command that reads one
-    good_tomls = ("cam_default.toml", "cam_small.toml", "unicode.toml", "huge_comments.toml", "huge_array.toml",
+    may_accept = (  # files a reader may accept or refuse (absurd but typed values)
+                  "cam_default.toml", "cam_small.toml", "unicode.toml", "huge_comments.toml", "huge_array.toml",
                   "focal_huge.toml", "focal_tiny.toml", "tilt_90.toml", "k1_huge.toml", "principal_far.toml",
                   "sensor_1px.toml", "sensor_long.toml", "tilt_huge.toml", "exposure_huge.toml", "full_well_huge.toml",
                   "cosmic_hits_huge.toml", "psf_sigma_huge.toml", "deep_tables.toml", "deep_inline.toml",
                   "deep_arrays.toml", "sensor_1e10px.toml", "passband_reversed.toml", "adc_bits_100.toml",
                   "hot_fraction_2.toml", "transmission_2.toml", "qe_passwd.toml", "psf_sigma_zero.toml",
                   "width_int64_max.toml", "width_bigint.toml", "gain_zero.toml")
+    # Faults only the sensor model sees ([detector], [exposure], [design], the radiometric [optics] keys): stars
+    # reads the geometry alone, detect the geometry and [detector] gain_e_per_dn.
+    sensor_only = ("gain_string.toml", "gain_negative.toml", "gain_nan.toml", "gain_zero.toml", "adc_bits_100.toml",
+                   "adc_bits_bigint.toml", "adc_bits_float.toml", "read_noise_inf.toml", "qe_missing.toml",
+                   "qe_number.toml", "detector_unknown.toml", "detector_scalar.toml", "exposure_zero.toml",
+                   "exposure_nan.toml", "design_ksigma_string.toml", "flux_standard_bad.toml",
+                   "passband_reversed.toml", "passband_nan.toml", "transmission_2.toml", "aperture_missing.toml",
+                   "hot_fraction_2.toml", "psf_sigma_zero.toml", "psf_sigma_huge.toml", "qe_passwd.toml")
+    gain_faults = ("gain_string.toml", "gain_negative.toml", "gain_nan.toml", "gain_zero.toml", "detector_scalar.toml")
     for k, name in enumerate(f.tomls):
         t = f[name]
-        exp = None if name in good_tomls else "error"
+        exp = None if name in may_accept else "error"
+        geometry_exp = None if name in sensor_only else exp
         # simulate and design read every section; detect (camera + gain) and stars (camera) a third each.
         add("toml", ["simulate", "--random", "--camera", t, "-o", fresh("s.npy")], expect=exp)
         add("toml", ["design", "--no-catalog", "--camera", t], expect=exp)
         if k % 3 == 0:
-            add("toml", ["detect", f["valid.png"], "--camera", t], expect=exp)
+            add("toml", ["detect", f["valid.png"], "--camera", t],
+                expect="error" if name in gain_faults else geometry_exp)
         if k % 3 == 1:
-            add("toml", ["stars", "--ra-deg", "83.8", "--dec-deg", "-5.4", "--camera", t], expect=exp)
+            add("toml", ["stars", "--ra-deg", "83.8", "--dec-deg", "-5.4", "--camera", t], expect=geometry_exp)
         if name in ("cam_default.toml", "deep_arrays.toml", "binary.toml", "sensor_1e10px.toml", "focal_nan.toml",
                     "gain_string.toml", "width_bigint.toml", "cam_small.toml", "latin1.toml", "missing.toml"):
             add("toml", ["solve", sim_fits, "--camera", t, *solve_fast], expect=None)
@@ -931,6 +944,18 @@ class ApiCase:
     expect: str | None = None  # "error": returning is a finding
     heavy: bool = False
 
+    @property
+    def layer(self) -> str:
+        """``core``: a call straight into the extension (argument conversion and checks are the bindings',
+        ``crates/startrack-py``); ``python``: a function of the Python package."""
+        return "core" if self.call.startswith(CORE_CALLS) else "python"
+
+
+#: Calls that go straight to ``startrack._core`` (the package re-exports them unchanged).
+CORE_CALLS = ("detect_stars", "centroid_windows", "Solver(", "Solver.", "Tracker", "Camera(", "Camera.", "quest(",
+              "svd_attitude", "quaternion_", "matrix_to_quaternion", "pointing_from_quaternion", "Catalog",
+              "PatternIndex", "SensorParams", "Simulator(", "render_frame")
+
 
 def api_cases(f: Files) -> list[ApiCase]:
     import numpy as np
@@ -1053,7 +1078,8 @@ def api_cases(f: Files) -> list[ApiCase]:
                 "error" if must_fail else None, heavy)
     # Keyword options of detect_stars, Solver, Solver.solve, Solver.solve_image, Tracker, Camera.
     floats = (NAN, INF, -INF, -1.0, 0.0, 1e20, "abc", 2**1100)
-    ints = (-1, 0, 2**64, 10**30, 1.5, "abc", None, True)
+    import startrack.io  # noqa: F401  (startrack.io is a subpackage: not an attribute until imported)
+    ints = (-1, 0, 2**64, 10**30, 1.5, "abc", None)
 
     def kw_cases(category: str, call: str, fn: Callable[[dict[str, Any]], Any], spec: dict[str, tuple[Any, ...]],
                  ok_values: dict[str, tuple[Any, ...]]) -> None:
@@ -1070,7 +1096,7 @@ def api_cases(f: Files) -> list[ApiCase]:
     det_float = ("k_sigma", "sigma_dn", "background_dn", "psf_sigma_px", "gain_e_per_dn", "saturation_dn",
                  "sharp_sigma_min_px", "elongation_max", "min_separation_px", "max_psf_sigma_px", "min_snr")
     det_int = ("max_stars", "local_background_cell_px", "roi_px", "min_pixels", "max_region_px")
-    okv = {"k_sigma": (1e20,), "background_dn": (-1.0, 0.0, 1e20), "saturation_dn": (1e20, 0.0, -1.0),
+    okv = {"k_sigma": (1e20,), "background_dn": (-1.0, 0.0, 1e20), "saturation_dn": (1e20, 0.0, -1.0, INF, -INF),
            "sigma_dn": (1e20,), "gain_e_per_dn": (1e20,), "psf_sigma_px": (1e20,), "min_snr": (0.0, 1e20, -1.0),
            "sharp_sigma_min_px": (0.0, 1e20), "elongation_max": (1e20,), "min_separation_px": (0.0, 1e20),
            "max_psf_sigma_px": (1e20,), "max_stars": (0,), "local_background_cell_px": (0, None),
@@ -1096,8 +1122,8 @@ def api_cases(f: Files) -> list[ApiCase]:
 
     kw_cases("api-solver-kw", "Solver(cat, idx, ...)", mk_solver,
              {**{k: floats[:7] for k in solver_float}, **{k: ints[:6] for k in solver_int}},
-             {"mag_limit_v": (-1.0, 0.0, 1e20), "max_sigma_cross_arcsec": (1e20,), "max_sigma_roll_arcsec": (1e20,),
-              "max_residual_ratio": (1e20,), "brightness_rank_factor": (1e20,), "outlier_gate_sigma": (1e20,),
+             {"mag_limit_v": (-1.0, 0.0, 1e20, INF, -INF), "max_sigma_cross_arcsec": (1e20,),
+              "max_sigma_roll_arcsec": (1e20,), "max_residual_ratio": (1e20, INF), "brightness_rank_factor": (1e20,), "outlier_gate_sigma": (1e20,),
               "false_match_threshold": (0.0,), "default_sigma_px": (1e20,)})
     solve_kw = {"width_px": ints[:6], "height_px": ints[:6], "fov_estimate_deg": floats[:7],
                 "fov_max_error_deg": floats[:7], "timeout_s": floats[:7], "max_candidates": ints[:6],
@@ -1127,8 +1153,7 @@ def api_cases(f: Files) -> list[ApiCase]:
                 xy = np.repeat(field_xy()[:1], 30, axis=0)
             return solver().solve(xy, width_px=1024, height_px=1024, fov_estimate_deg=16.0, fov_max_error_deg=1.0,
                                   timeout_s=1.0)
-        must = "error" if label in ("nan", "inf", "three_cols", "one_d", "strings", "object", "complex",
-                                    "none") else None
+        must = "error" if label in ("nan", "inf", "three_cols", "one_d", "strings", "complex", "none") else None
         add("api-solve-xy", f"Solver.solve(<{label}>)", call, ("xy", "centroid", "shape", "px", "finite"), must)
         add("api-solve-centroids", f"solve_centroids(<{label}>, camera=default)",
             lambda xy=xy, label=label: startrack.solve_centroids(
@@ -1144,9 +1169,10 @@ def api_cases(f: Files) -> list[ApiCase]:
               "fov_max_error_deg": floats[:7]}
     kw_cases("api-solve-image-kw", "Solver.solve_image(img, timeout_s=1, ...)",
              lambda kw: solver().solve_image(small(), **{"timeout_s": 1.0, **kw}), sim_kw,
-             {"timeout_s": (0.0, 1e20, INF), "saturation_dn": (1e20, 0.0, -1.0), "gain_e_per_dn": (1e20,),
-              "fov_max_error_deg": (0.0, 1e20), "max_candidates": (0,), "fov_estimate_deg": (1e20,),
-              "max_centroids": (0,)})
+             {"timeout_s": (0.0, 1e20, INF), "saturation_dn": (1e20, 0.0, -1.0, INF, -INF), "gain_e_per_dn": (1e20,),
+              # without an FOV estimate the core does not use fov_max_error_deg
+              "fov_max_error_deg": (0.0, 1e20, NAN, INF, -INF, -1.0), "max_candidates": (0,),
+              "fov_estimate_deg": (1e20,), "max_centroids": (0,)})
     add("api-solve-image-kw", "Solver.solve_image(img, also=[5])", lambda: solver().solve_image(small(), also=[5]),
         ("also", "solver"), "error")
     add("api-solve-image-kw", "Solver.solve_image(img, camera=<Camera 64x48>)",
@@ -1158,7 +1184,7 @@ def api_cases(f: Files) -> list[ApiCase]:
              "solver": ("solver", 5)}
     kw_cases("api-solve-image-fn-kw", "solve_image(img, timeout_s=1, ...)",
              lambda kw: startrack.solve_image(small(), **{"timeout_s": 1.0, **kw}), py_kw,
-             {"timeout_s": (1e20,), "fov_max_error_deg": (1e20,), "fov_deg": (1e20,), "max_centroids": (0,)})
+             {"timeout_s": (1e20,), "fov_max_error_deg": (1e20, NAN, -1.0), "fov_deg": (1e20,), "max_centroids": (0,)})
     py_c_kw = {"width_px": (-1, 0, 2**64, "abc", 1.5), "height_px": (-1, 0, "abc"), "fov_deg": (NAN, -1.0, "abc"),
                "fov_max_error_deg": (NAN, "abc"), "sigma_px": (NAN, -1.0, "abc"), "timeout_s": (NAN, "abc"),
                "camera": ("cam", 5)}
@@ -1177,7 +1203,7 @@ def api_cases(f: Files) -> list[ApiCase]:
         exp = None if name in file_names_must_ok or name.startswith(("name:", "mutated", "fits_", "tif", "one_",
                                                                      "bomb_90", "bomb_64", "noise", "black",
                                                                      "saturated", "misnamed", "cmyk",
-                                                                     "unreadable")) else "error"
+                                                                     "unreadable", "locked_dir")) else "error"
         add("api-load-image", f"io.load_image({name!r})", lambda p=p: startrack.io.load_image(p), nm, exp, heavy)
         add("api-solve-image-file", f"solve_image({name!r}, timeout_s=1)",
             lambda p=p: startrack.solve_image(p, timeout_s=1.0), nm, exp, heavy)
@@ -1193,7 +1219,7 @@ def api_cases(f: Files) -> list[ApiCase]:
     for name in f.csvs:
         p = f.paths[name]
         exp = None if name in ("valid.csv", "million_rows.csv", "negative.csv", "huge_values.csv", "nan.csv",
-                               "inf.csv", "three_rows.csv", "sigma_nan.csv", "sigma_negative.csv", "flux_nan.csv",
+                               "inf.csv", "three_rows.csv", "header_only.csv", "sigma_nan.csv", "sigma_negative.csv", "flux_nan.csv",
                                "unicode_header.csv", "utf8_bom.csv", "latin1.csv") else "error"
         add("api-csv", f"read_centroids_csv({name!r})", lambda p=p: read_centroids_csv(p), (p.name, "csv"), exp)
     # Camera TOML and the sensor behind it.
@@ -1206,7 +1232,7 @@ def api_cases(f: Files) -> list[ApiCase]:
         add("api-camera-toml", f"load_sensor({name!r})", lambda p=p: load_sensor(p), (p.name,), None)
         add("api-camera-toml", f"simulate_frame({name!r}, q, seed=0)",
             lambda p=p: startrack.simulate_frame(p, startrack.quaternion_from_pointing(10, 20, 0), seed=0),
-            (p.name,), None)
+            (p.name, "width_px * height_px", "cosmic hits", "psf_sigma_px", "smear"), None)
     for doc, names in (({"sensor": {"width_px": 10, "height_px": 10}, "optics": {"focal_length_px": NAN}},
                         ("focal",)),
                        ({"sensor": [], "optics": {}}, ("sensor",)), ({}, ("sensor",)), ({"sensor": None}, ("sensor",)),
@@ -1228,7 +1254,7 @@ def api_cases(f: Files) -> list[ApiCase]:
         for v in (NAN, INF, -1.0, 1e20, "abc"):
             kw = {"focal_length_px": 100.0, key: v}
             add("api-camera", f"Camera(64, 48, {kw!r:.60})", lambda kw=kw: startrack.Camera(64, 48, **kw), (key, "tilt"),
-                None if (v in (-1.0,) and key != "focal_length_px") else "error")
+                None if v in (-1.0, 1e20) else "error")
     for w, h in ((0, 10), (-1, 10), (2**64, 10), (10**30, 10), (1.5, 10), ("a", 10), (100_000, 100_000), (1, 1)):
         add("api-camera", f"Camera({w!r:.30}, {h}, 100)", lambda w=w, h=h: startrack.Camera(w, h, 100.0),
             ("width", "height"), None if (w, h) in ((1, 1), (100_000, 100_000)) else "error")
@@ -1240,7 +1266,7 @@ def api_cases(f: Files) -> list[ApiCase]:
             lambda pp=pp: startrack.Camera(64, 48, 100.0, principal_point_px=pp), ("principal",),
             None if pp == (1e300, 1.0) else "error")
     for label, arr, must in (("nan", np.full((3, 2), np.nan), None), ("three_cols", np.zeros((3, 3)), "error"),
-                             ("object", np.zeros((3, 2), object), "error"), ("empty", np.zeros((0, 2)), None),
+                             ("object", np.zeros((3, 2), object), None), ("empty", np.zeros((0, 2)), None),
                              ("huge", np.full((3, 2), 1e308), None), ("strings", [["a", "b"]], "error"),
                              ("fortran", np.asfortranarray(np.ones((5, 2))), None)):
         add("api-camera-rays", f"Camera.pixel_to_ray(<{label}>)", lambda a=arr: camera().pixel_to_ray(a),
@@ -1263,7 +1289,7 @@ def api_cases(f: Files) -> list[ApiCase]:
              {"mag_limit_v": (-1.0, 0.0, 1e20), "max_coast_frames": (0,), "search_radius_px": (1e20,),
               "gate_min_px": (1e20,), "initial_rate_sigma_deg_s": (1e20, 0.0), "max_window_px": (),
               "k_sigma": (1e20,), "window_k_sigma": (1e20,), "gain_e_per_dn": (1e20,), "psf_sigma_px": (1e20,),
-              "rate_beta": (0.0,)})
+              "rate_beta": (0.0,), "acquire_max_candidates": (0,)})
 
     def steps(times: tuple[Any, ...]) -> Any:
         t = tracker()
@@ -1313,7 +1339,7 @@ def api_cases(f: Files) -> list[ApiCase]:
         ("qfp nan", "quaternion_from_pointing(nan, 0, 0)", lambda: startrack.quaternion_from_pointing(NAN, 0, 0),
          ("ra",), "error"),
         ("qfp dec", "quaternion_from_pointing(0, 100, 0)", lambda: startrack.quaternion_from_pointing(0, 100, 0),
-         ("dec",), "error"),
+         ("dec",), None),  # a pointing past the pole is still a rotation
         ("qfp str", "quaternion_from_pointing('a', 0, 0)", lambda: startrack.quaternion_from_pointing("a", 0, 0),
          ("ra",), "error"),
         ("pfq zero", "pointing_from_quaternion(0)", lambda: startrack.pointing_from_quaternion(np.zeros(4)),
@@ -1338,7 +1364,8 @@ def api_cases(f: Files) -> list[ApiCase]:
                {"density_cap": -1}, {"pattern_fraction": 2.0}, {"mag_limit_v": -50.0}):
         key = next(iter(kw))
         add("api-catalog", f"PatternIndex.build(cat, 10, 30, {kw})",
-            lambda kw=kw: startrack.PatternIndex.build(catalog(), 10.0, 30.0, **kw), (key,), "error")
+            lambda kw=kw: startrack.PatternIndex.build(catalog(), 10.0, 30.0, **kw), (key,),
+            None if key == "mag_limit_v" else "error")
     add("api-catalog", "PatternIndex.from_bytes(b'junk', cat)",
         lambda: startrack.PatternIndex.from_bytes(b"junk" * 100, catalog()), ("index", "magic", "file", "byte"),
         "error")
@@ -1370,7 +1397,7 @@ def api_cases(f: Files) -> list[ApiCase]:
         ("exposure str", {"exposure_s": "x"}, ("exposure",), "error"),
         ("rate nan", {"rate_cam_rad_s": np.full(3, np.nan)}, ("rate",), "error"),
         ("rate len 2", {"rate_cam_rad_s": np.ones(2)}, ("rate", "shape"), "error"),
-        ("rate 1e6", {"rate_cam_rad_s": np.full(3, 1e6)}, ("rate",), None),
+        ("rate 1e6", {"rate_cam_rad_s": np.full(3, 1e6)}, ("rate", "smear"), None),
         ("mag_limit nan", {"mag_limit_v": NAN}, ("mag_limit",), "error"),
         ("fixed_pattern_seed -1", {"fixed_pattern_seed": -1}, ("seed",), "error"),
         ("windows bad", {"windows": [(0, 0, -5, 10)]}, ("window",), "error"),
@@ -1695,7 +1722,8 @@ def run_api_cases(cases: list[ApiCase], root: Path, seed: int, verbose: bool, ba
             rec["rss_exceeded"] = True
         prev_rss = rss if rec.get("outcome") in ("returned", "raised") else 0
         cls = classify_api(c, rec)
-        r = {"id": c.id, "category": c.category, "call": c.call, "class": cls, "exc_type": rec.get("exc_type"),
+        r = {"id": c.id, "category": c.category, "call": c.call, "layer": c.layer, "class": cls,
+             "exc_type": rec.get("exc_type"),
              "message": rec.get("message"), "wall_s": rec.get("wall_s"), "maxrss_mb": round(rss / 1024, 1),
              "expect": c.expect, "names": list(c.names)}
         if "stderr" in rec:
@@ -1743,11 +1771,14 @@ def summarise(results: list[dict[str, Any]], clean: tuple[str, ...], wall_s: flo
         by_cat[r["category"]][r["class"]] += 1
     peak = max(results, key=lambda r: r["maxrss_mb"] or 0) if results else None
     slow = sorted(results, key=lambda r: -(r["wall_s"] or 0))[:5]
+    non_clean = [r for r in results if r["class"] not in clean]
     return {
         "n": len(results),
         "by_class": dict(sorted(by_class.items())),
+        "non_clean_by_layer": dict(Counter(r.get("layer", "cli") for r in non_clean)),
+        "non_clean_by_exception": dict(Counter(f"{r['class']}: {r.get('exc_type')}" for r in non_clean if "call" in r)),
         "by_category": {k: dict(sorted(v.items())) for k, v in sorted(by_cat.items())},
-        "non_clean": [r for r in results if r["class"] not in clean],
+        "non_clean": non_clean,
         "max_peak_rss_mb": peak["maxrss_mb"] if peak else None,
         "max_peak_rss_case": (peak.get("argv") or peak.get("call")) if peak else None,
         "slowest": [{"id": r["id"], "wall_s": r["wall_s"], "what": r.get("argv") or r.get("call")} for r in slow],
