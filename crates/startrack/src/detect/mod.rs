@@ -849,13 +849,7 @@ impl Detector {
             if !(make_star(&c, &noise, r.peak_dn, r.npix, 1.0, 0).snr >= FRAME_PSF_MIN_SNR) {
                 continue;
             }
-            let st = Stamp {
-                values: &self.stamp[..roi.w * roi.h],
-                w: roi.w,
-                h: roi.h,
-                x0: roi.x0 as f64,
-                y0: roi.y0 as f64,
-            };
+            let st = roi.stamp(&self.stamp);
             if let Some(s) = check::fit_width(&st, &noise, c.x_px, c.y_px, c.psf_sigma_px) {
                 if s >= FRAME_PSF_MIN_SIGMA_PX {
                     widths[n] = s;
@@ -1005,13 +999,7 @@ impl Detector {
         // wide reads as a misfit; a bright star of real optics can be wider than the frame's).
         let mut chi2_pos = q.chi2_pos;
         if let Some(s) = frame_psf {
-            let st = Stamp {
-                values: &self.stamp[..roi.w * roi.h],
-                w: roi.w,
-                h: roi.h,
-                x0: roi.x0 as f64,
-                y0: roi.y0 as f64,
-            };
+            let st = roi.stamp(&self.stamp);
             let alt = check::compare(&st, &noise, &Centroid { psf_sigma_px: s, ..c }, protect, f64::INFINITY).chi2_pos;
             if alt < chi2_pos || (alt.is_finite() && !chi2_pos.is_finite()) {
                 chi2_pos = alt;
@@ -1084,6 +1072,11 @@ pub(crate) struct Roi {
 impl Roi {
     /// Copies the ROI's pixels of `frame` row-major into `out[..w * h]` as `f64` and returns how many are not
     /// finite. `out` must hold at least `w * h` values and the ROI must lie inside the frame.
+    /// The ROI's values as a [`Stamp`] (`values` as filled by [`Roi::copy_from`]).
+    pub(crate) fn stamp<'v>(&self, values: &'v [f64]) -> Stamp<'v> {
+        Stamp { values: &values[..self.w * self.h], w: self.w, h: self.h, x0: self.x0 as f64, y0: self.y0 as f64 }
+    }
+
     pub(crate) fn copy_from<P: Pixel>(&self, frame: &Frame<'_, P>, out: &mut [f64]) -> usize {
         let mut nbad = 0usize;
         for jj in 0..self.h {

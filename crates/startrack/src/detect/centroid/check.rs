@@ -80,23 +80,11 @@ pub fn compare(stamp: &Stamp<'_>, noise: &NoiseModel, c: &Centroid, protect: Opt
     axis_fractions(stamp.x0, w, c.x_px, s, &mut fx, &mut dx, &mut ds);
     axis_fractions(stamp.y0, h, c.y_px, s, &mut fy, &mut dy, &mut ds);
     let b = c.background_dn;
-    // Least-squares amplitude of the shape over the finite pixels.
-    let (mut num, mut den, mut n) = (0.0f64, 0.0f64, 0usize);
-    for j in 0..h {
-        for i in 0..w {
-            let v = stamp.v(i, j);
-            if v.is_finite() {
-                let u = fx[i] * fy[j];
-                num += u * (v - b);
-                den += u * u;
-                n += 1;
-            }
-        }
-    }
-    if !(den > 0.0) || n <= 4 {
+    let (amp, n) = ls_amplitude(stamp, b, &fx, &fy);
+    if !amp.is_finite() || n <= 4 {
         return none;
     }
-    let flux = (num / den).max(0.0);
+    let flux = amp.max(0.0);
     let (mut chi2, mut worst, mut worst_z) = (0.0f64, None, 0.0f64);
     let (mut q_sum, mut qz_sum, mut q2_sum) = (0.0f64, 0.0f64, 0.0f64);
     for j in 0..h {
@@ -171,6 +159,24 @@ pub fn measure_checked(
     Some((c, q))
 }
 
+/// Least-squares amplitude `A` of the separable shape `fx[i] fy[j]` over `b` on the finite pixels of `stamp`, and
+/// how many pixels that is; `A` is NaN when the shape has no weight there.
+fn ls_amplitude(stamp: &Stamp<'_>, b: f64, fx: &[f64], fy: &[f64]) -> (f64, usize) {
+    let (mut num, mut den, mut n) = (0.0f64, 0.0f64, 0usize);
+    for j in 0..stamp.h {
+        for i in 0..stamp.w {
+            let v = stamp.v(i, j);
+            if v.is_finite() {
+                let u = fx[i] * fy[j];
+                num += u * (v - b);
+                den += u * u;
+                n += 1;
+            }
+        }
+    }
+    (if den > 0.0 { num / den } else { f64::NAN }, n)
+}
+
 /// Least-squares PSF width (Gaussian sigma, pixels) of the star at the known position `(x, y)` on `stamp`: the
 /// pixel-integrated Gaussian `b + A g_s` (`b = noise.background_dn`) fitted in `(A, s)` by Gauss-Newton from
 /// `s0`, each pixel weighted by the noise model's variance at the current model. Unlike the second moments, the
@@ -194,18 +200,7 @@ pub fn fit_width(stamp: &Stamp<'_>, noise: &NoiseModel, x: f64, y: f64, s0: f64)
         axis_fractions(stamp.y0, h, y, s, &mut fy, &mut dy, &mut sy);
         if !amp.is_finite() {
             // Start from the linear least-squares amplitude at s0.
-            let (mut num, mut den) = (0.0, 0.0);
-            for j in 0..h {
-                for i in 0..w {
-                    let v = stamp.v(i, j);
-                    if v.is_finite() {
-                        let u = fx[i] * fy[j];
-                        num += u * (v - b);
-                        den += u * u;
-                    }
-                }
-            }
-            amp = num / den;
+            amp = ls_amplitude(stamp, b, &fx, &fy).0;
             if !(amp > 0.0) {
                 return None;
             }
