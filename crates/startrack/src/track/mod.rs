@@ -24,7 +24,8 @@
 //!    length, `s_c` = `centroid_sigma_px`). The window side is `roi_px + 2 ceil(window_k_sigma s)`, odd,
 //!    clamped to `[roi_px + 2, max_window_px]`. A star with another catalog star no more than
 //!    `neighbour_delta_mag` fainter within its window is skipped (ambiguous); at most `max_stars` windows.
-//! 3. **Windowed centroiding**: [`Detector::measure_windows_any`] reads only the windows.
+//! 3. **Windowed centroiding**: [`Detector::measure_windows_any`](crate::detect::Detector::measure_windows_any) reads
+//!    only the windows.
 //! 4. **Gates** (a cosmic-ray hit or a neighbour must not be matched): the measured position within
 //!    `max(gate_k_sigma sqrt(s^2 + s_meas^2), gate_min_px)` of the prediction; the flux within a factor
 //!    `flux_ratio_max` of the star's running flux (tracked stars; stars entering the field: within

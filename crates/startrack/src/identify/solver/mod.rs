@@ -60,8 +60,8 @@
 //! (no allocation per solve after warm-up), so the steps are `impl Solver` blocks over the buffers they name.
 //!
 //! - `mod.rs` (this file): the public types, [`Solver::solve`] (input checks, then the steps below in order).
-//! - `frame.rs`: the working geometry ([`Frame`](frame::Frame) from the optics), the centroid grid, the
-//!   projection of catalog stars at a candidate attitude.
+//! - `frame.rs`: the working geometry (`Frame`, from the optics), the centroid grid, the projection of catalog
+//!   stars at a candidate attitude.
 //! - `model.rs`: the centred radial pinhole of FOV mode (rays, Jacobian rows, normal equations).
 //! - `lookup.rs`: steps 1-3, rays, patterns brightest first, the hash lookup; calls the next steps per record.
 //! - `candidate.rs`: step 4, the candidate test (focal length from the edge sums, QUEST on four pairs).

@@ -52,21 +52,22 @@ pub const CONCLUSIVE_MARGIN: f64 = 1e-12;
 /// Verification orders this many of the brightest imaged stars first (the rest only when the scan reaches them).
 const EVIDENCE_HEAD: usize = 24;
 
-/// Additive slack of the brightness-rank window of verification (see [`SolveParams::brightness_rank_factor`](super::SolveParams::brightness_rank_factor)).
+/// Additive slack of the brightness-rank window of verification (see
+/// [`SolveParams::brightness_rank_factor`](super::SolveParams::brightness_rank_factor)).
 pub const RANK_SLACK: usize = 6;
 
 impl Solver {
-    /// Step 5 of the solver's module docs: the false-match probability of the attitude that imaged `self.field` (which this
-    /// sorts, brightest first). Catalog stars are taken brightest first, none with [`EVIDENCE_PLACE_CAP`] places
+    /// Step 5 of the solver's module docs: the false-match probability of the attitude that imaged `self.field` (which
+    /// this sorts, brightest first). Catalog stars are taken brightest first, none with [`EVIDENCE_PLACE_CAP`] places
     /// already counted within [`EVIDENCE_SPREAD_FRAC`] of the frame's side; each is confirmed by the nearest unused
-    /// centroid within `r_match_px` whose brightness rank is compatible ([`SolveParams::brightness_rank_factor`](super::SolveParams::brightness_rank_factor)).
-    /// Under the hypothesis that the attitude is wrong, the centroids fall independently of the catalog, so star `j`
-    /// is confirmed by chance with probability `q_j = n_j pi r^2 / (W H)` for the `n_j` centroids of compatible
-    /// rank; after the `J` brightest evidence stars, `m_J` confirmed against the mean `sum q_j` is a Poisson tail ([`ln_poisson_tail`]). The
-    /// depth `J` that gives the strongest evidence is the frame's own depth; the probability reported is the
-    /// smallest tail times the number of depths compared (Bonferroni), so extra faint centroids or catalog stars
-    /// below the frame's depth neither help nor hurt. The pattern's own four stars and centroids are never
-    /// evidence.
+    /// centroid within `r_match_px` whose brightness rank is compatible
+    /// ([`SolveParams::brightness_rank_factor`](super::SolveParams::brightness_rank_factor)). Under the hypothesis that
+    /// the attitude is wrong, the centroids fall independently of the catalog, so star `j` is confirmed by chance with
+    /// probability `q_j = n_j pi r^2 / (W H)` for the `n_j` centroids of compatible rank; after the `J` brightest
+    /// evidence stars, `m_J` confirmed against the mean `sum q_j` is a Poisson tail ([`ln_poisson_tail`]). The depth
+    /// `J` that gives the strongest evidence is the frame's own depth; the probability reported is the smallest tail
+    /// times the number of depths compared (Bonferroni), so extra faint centroids or catalog stars below the frame's
+    /// depth neither help nor hurt. The pattern's own four stars and centroids are never evidence.
     pub(super) fn evidence(&mut self, prob: &Problem<'_>, pattern_cat: &[usize; 4], pattern_det: &[usize; 4]) -> f64 {
         let Problem { catalog, xy, ref frame, params, r_match_px, .. } = *prob;
         let mags = catalog.mag_v();
