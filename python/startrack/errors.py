@@ -24,8 +24,14 @@ class UsageError(StartrackError):
     """A mistake in what a user asked for on the command line (a bad argument combination, an existing output)."""
 
 
+class CampaignSpecError(StartrackError):
+    """A campaign spec (``startrack campaign SPEC.toml``) that cannot be run: not TOML, a missing or unknown key, an
+    unknown study, a value out of range. The message names the file and the field."""
+
+
 __all__ = [
     "AttitudeError",
+    "CampaignSpecError",
     "CatalogFileError",
     "ImageFileError",
     "InvalidParameterError",

@@ -1,0 +1,41 @@
+"""The studies a campaign can run, by name (:data:`STUDIES`).
+
+A study is a module with ``run_trial(base_seed, index, params) -> dict`` (one trial's record, a function of its
+arguments only), ``DEFAULTS`` and ``PARAM_KINDS`` (its spec parameters and how each is checked), ``VARIANT_KEYS``
+(the ``variant`` fields a summary groups by) and, where its records are not attitude trials, its own
+``summarise(records)``. Adding a study: a module here and a line in :data:`STUDIES`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import ModuleType
+
+
+@dataclass(frozen=True)
+class Study:
+    """One study: its name, module, and what its records hold (``attitude``: scored by
+    :mod:`startrack.campaign.scoring`; ``centroid``: by the module's own ``summarise``)."""
+
+    name: str
+    module: ModuleType
+    kind: str
+    description: str
+
+
+def _studies() -> dict[str, Study]:
+    from . import centroid_crlb, hostile_centroids, hostile_images, trust_classes
+
+    return {s.name: s for s in (
+        Study("hostile_centroids", hostile_centroids, "attitude", "hostile lost-in-space trials on centroid lists"),
+        Study("hostile_images", hostile_images, "attitude", "hostile lost-in-space trials on simulated frames"),
+        Study("trust_classes", trust_classes, "attitude", "the issue-11 failure classes, solved blind"),
+        Study("centroid_crlb", centroid_crlb, "centroid", "centroid accuracy against the Cramer-Rao bound"),
+    )}
+
+
+#: Every study, by the name a spec gives in ``study = "..."``.
+STUDIES: dict[str, Study] = _studies()
+
+#: Record fields that hold wall-clock times (they differ between two runs of the same trials).
+TIMING_KEYS = ("time_s", "detect_time_s")
