@@ -12,6 +12,9 @@ positions; a 15 x 15 stamp from which the detector's windowed mode takes a 9 x 9
 pixel (the paper's ROI); the estimator knows the background (0) and the noise; the fit holds the background
 fixed and fits the PSF width. The bound is ``startrack._core.centroid_crlb`` on the same 9 x 9 ROI, averaged
 over sub-pixel phase, with x, y and flux unknown and the PSF width known.
+
+The per-star simulation and measurement are ``startrack.campaign.studies.centroid_crlb`` (the ``centroid_crlb``
+campaign study, which runs the same trials at scale: ``startrack campaign examples/campaigns/centroid_crlb.toml``).
 """
 
 from __future__ import annotations
@@ -26,50 +29,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from startrack import _core
+from startrack.campaign.studies.centroid_crlb import ESTIMATORS, ROI, STAMP, measure, rms_point, snr
 
 ROOT = Path(__file__).resolve().parents[1]
-ESTIMATORS = ("roi", "iwc", "fit")
 SIGMAS = (0.5, 1.0, 1.5)
 NOISES = (0.0, 100.0)
 FLUXES = np.logspace(2, 6, 13)
-STAMP = 15
-ROI = 9
-
-
-def simulate(rng: np.random.Generator, sigma: float, flux: float, read_noise: float, trials: int):
-    xs = STAMP // 2 + rng.uniform(0, 1, trials)
-    ys = STAMP // 2 + rng.uniform(0, 1, trials)
-    model = np.stack([_core.render_gaussian_stamp(STAMP, STAMP, x, y, sigma, flux) for x, y in zip(xs, ys)])
-    img = rng.poisson(model).astype(np.float64)
-    if read_noise > 0:
-        img += rng.normal(0.0, read_noise, img.shape)
-    return xs, ys, img
-
-
-def measure(method: str, img: np.ndarray, read_noise: float):
-    return _core.centroid_stamps(
-        img,
-        centroid=method,
-        background_dn=0.0,
-        sigma_dn=max(read_noise, 0.5),
-        gain_e_per_dn=1.0,
-        roi_px=ROI,
-        fit_background=False,
-    )
-
-
-def rms_point(rng, method, sigma, flux, read_noise, trials):
-    xs, ys, img = simulate(rng, sigma, flux, read_noise, trials)
-    r = measure(method, img, read_noise)
-    ok = r.measured
-    if ok.mean() < 0.9:
-        return float("nan"), float(ok.mean())
-    e = np.r_[r.x_px[ok] - xs[ok], r.y_px[ok] - ys[ok]]
-    return float(np.sqrt(np.mean(e**2))), float(ok.mean())
-
-
-def snr(flux: float, sigma: float, read_noise: float) -> float:
-    return flux / np.sqrt(flux + 4 * np.pi * max(sigma, 0.5) ** 2 * read_noise**2)
 
 
 def scurve(sigma: float, method: str, n: int = 101):

@@ -142,9 +142,13 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, scheduler: Any = None,
     return res
 
 
-def run_trials(spec: CampaignSpec, scheduler: Any = "inprocess", workers: int | None = None) -> list[dict[str, Any]]:
+def run_trials(spec: CampaignSpec, scheduler: Any = "inprocess", workers: int | None = None,
+               progress: ProgressFn | None = None) -> list[dict[str, Any]]:
     """Every record of ``spec`` in trial order, in memory (no files): the scripts' campaigns."""
+    chunks: dict[int, list[dict[str, Any]]] = {}
     with _executor(scheduler, workers) as (map_unordered, _):
-        chunks = dict((recs[0]["trial"] // spec.chunk_size, recs) for recs in
-                      map_unordered(compute_chunk, spec.to_dict(), range(spec.n_chunks)) if recs)
+        for recs in map_unordered(compute_chunk, spec.to_dict(), range(spec.n_chunks)):
+            chunks[recs[0]["trial"] // spec.chunk_size] = recs
+            if progress:
+                progress(len(chunks), spec.n_chunks, "chunks")
     return [r for k in sorted(chunks) for r in chunks[k]]

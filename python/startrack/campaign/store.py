@@ -45,10 +45,11 @@ def versions() -> dict[str, str | None]:
     except ImportError:
         dask_version = None
     return {"startrack": startrack.__version__, "numpy": numpy.__version__, "pyarrow": pa.__version__,
-            "dask": dask_version, "python": platform.python_version(), "git_commit": _git_commit()}
+            "dask": dask_version, "python": platform.python_version(), "git_commit": git_commit()}
 
 
-def _git_commit() -> str | None:
+def git_commit() -> str | None:
+    """`git describe` of the source tree this package runs from, if it is a git checkout."""
     here = Path(__file__).resolve().parent
     try:
         r = subprocess.run(["git", "-C", str(here), "describe", "--always", "--dirty", "--abbrev=12"],
