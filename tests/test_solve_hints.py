@@ -58,22 +58,24 @@ def test_a_hint_40_deg_off_fails_and_says_the_hint_excluded_it(capsys: pytest.Ca
     assert "a larger --radius-deg, or no hint" in out
 
 
-def test_a_solution_beyond_the_hint_radius_is_not_reported_as_solved(capsys: pytest.CaptureFixture[str]) -> None:
-    """8 deg off with a 5 deg radius: the catalog cone (radius + the widest field) still holds the frame's stars,
-    the solver finds the true attitude, and the result is ``outside_hint``, not solved: no WCS is written."""
+def test_a_solution_beyond_the_hint_radius_is_never_returned(capsys: pytest.CaptureFixture[str]) -> None:
+    """8 deg off with a 5 deg radius: the core rejects the true attitude (its boresight is outside the cone) and
+    every other candidate, so the frame does not solve (no wrong attitude inside the cone either), and the same
+    frame with a 9 deg radius solves to the reference."""
     from startrack.solve import SkyHint, solve_image
 
     ref = _reference()["cedar-contrib/orion2.jpg"]
-    hint = SkyHint(float(ref["ra_deg"]), float(ref["dec_deg"]) + 8.0, 5.0)
-    sol = solve_image(SKY / "cedar-contrib/orion2.jpg", hint=hint)
-    assert sol.result.solved and not sol.solved and sol.status == "outside_hint"
-    assert sol.hint_separation_deg == pytest.approx(8.0, abs=0.05)
+    ra, dec = float(ref["ra_deg"]), float(ref["dec_deg"])
+    sol = solve_image(SKY / "cedar-contrib/orion2.jpg", hint=SkyHint(ra, dec + 8.0, 5.0))
+    assert not sol.result.solved and not sol.solved and sol.status == "no_match"
     with pytest.raises(Exception, match="unsolved"):
         sol.to_wcs()
+    sol = solve_image(SKY / "cedar-contrib/orion2.jpg", hint=SkyHint(ra, dec + 8.0, 9.0))
+    assert sol.solved and sol.hint_separation_deg == pytest.approx(8.0, abs=0.05)
     code = cli_main(["solve", str(SKY / "cedar-contrib/orion2.jpg"), "--ra-deg", ref["ra_deg"], "--dec-deg",
-                     f"{float(ref['dec_deg']) + 8.0}", "--radius-deg", "5", "--json"])
+                     f"{dec + 8.0}", "--radius-deg", "5", "--json"])
     d = json.loads(capsys.readouterr().out)
-    assert code == 1 and d["status"] == "outside_hint" and d["solved"] is False and d["outcome"] == "not_solved"
+    assert code == 1 and d["status"] == "no_match" and d["solved"] is False
 
 
 @pytest.mark.parametrize(("argv", "fragment"), [

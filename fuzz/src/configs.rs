@@ -3,7 +3,7 @@
 use arbitrary::{Result, Unstructured};
 use startrack::detect::DetectConfig;
 use startrack::detect::centroid::{CentroidOptions, Method};
-use startrack::identify::SolveParams;
+use startrack::identify::{BoresightCone, SolveParams};
 use startrack::track::{PriorAcquirerConfig, TrackerConfig};
 
 use crate::pick::{f64_near, opt_f64, opt_usize, usize_near};
@@ -61,6 +61,11 @@ pub fn solve_params(u: &mut Unstructured<'_>, max_candidates: usize) -> Result<S
         max_sigma_cross_rad: f64_near(u, d.max_sigma_cross_rad)?,
         max_sigma_roll_rad: f64_near(u, d.max_sigma_roll_rad)?,
         max_residual_ratio: f64_near(u, d.max_residual_ratio)?,
+        boresight_cone: if u.ratio(1u8, 4)? {
+            BoresightCone::from_ra_dec(f64_near(u, 1.0)?, f64_near(u, 0.3)?, f64_near(u, 0.2)?).ok()
+        } else {
+            None
+        },
     })
 }
 

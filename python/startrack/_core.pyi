@@ -798,8 +798,11 @@ class Solver:
         sigma_px: float | npt.ArrayLike | None = None,
         timeout_s: float | None = None,
         max_candidates: int | None = None,
+        boresight_cone_deg: tuple[float, float, float] | None = None,
     ) -> SolveResult:
-        """Identifies the stars of a frame from (N, 2) centroids (x, y), pixels, brightest first."""
+        """Identifies the stars of a frame from (N, 2) centroids (x, y), pixels, brightest first.
+        ``boresight_cone_deg`` (ra_deg, dec_deg, radius_deg): only attitudes whose boresight lies in that cone are
+        considered (a sky hint)."""
     def solve_image(
         self,
         image: npt.NDArray[Any],
@@ -813,6 +816,7 @@ class Solver:
         saturation_dn: float | None = None,
         gain_e_per_dn: float | None = None,
         also: list[Solver] | None = None,
+        boresight_cone_deg: tuple[float, float, float] | None = None,
     ) -> ImageSolveResult:
         """Image (2-D array) -> detection (with the local-background and crowded-frame retries) -> solve, over this
         solver and then each of ``also`` (their catalogs and indexes; those whose FOV range holds the camera's FOV

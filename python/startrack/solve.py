@@ -247,54 +247,6 @@ class SkyHint:
         return {"ra_deg": self.ra_deg, "dec_deg": self.dec_deg, "radius_deg": self.radius_deg}
 
 
-#: Margin on the half-diagonal of the widest field of a range when a hint restricts the catalog: a lens's barrel
-#: distortion sees more sky in the corners than the pinhole of the same width FOV (virgo.jpg, k1 -0.44: +6 %).
-HINT_FIELD_MARGIN = 1.15
-
-
-def hint_cone_deg(hint: SkyHint, fov_max_deg: float, width_px: int, height_px: int) -> float:
-    """The radius, degrees, of the catalog cone a hinted search over FOVs up to ``fov_max_deg`` (across the width)
-    uses: the hint's radius plus the half-diagonal of the widest frame of that aspect (times
-    :data:`HINT_FIELD_MARGIN`), rounded up to a whole degree so that frames of similar shape share one index."""
-    t = math.tan(math.radians(fov_max_deg) / 2.0)
-    half_diag = math.degrees(math.atan(t * math.hypot(1.0, height_px / max(width_px, 1))))
-    return float(math.ceil(hint.radius_deg + HINT_FIELD_MARGIN * half_diag))
-
-
-def catalog_subset(catalog: Catalog, index: npt.ArrayLike) -> Catalog:
-    """A catalog of the stars ``index`` (catalog indices) of ``catalog``, with its epoch, magnitude limit and
-    source (a new payload, so its own checksum and pattern index)."""
-    from startrack.catalog.compile import encode_catalog
-
-    i = np.unique(np.asarray(index, dtype=np.int64))  # sorted: HIP stays increasing
-    return Catalog.from_bytes(encode_catalog(
-        hip=catalog.hip[i], v_icrs=catalog.v_icrs[i], mag_v=catalog.mag_v[i], mag_hp=catalog.mag_hp[i],
-        b_v=catalog.b_v[i], v_i=catalog.v_i[i], mag_limit_v=catalog.mag_limit_v, epoch_jyear=catalog.epoch_jyear,
-        source=catalog.source, v_transform=catalog.v_transform, source_star_count=catalog.source_star_count))
-
-
-#: Hinted solvers made in this process, by (catalog checksum, hint centre, cone, FOV range); a batch with one
-#: hint builds its index once. At most :data:`HINT_CACHE_SIZE`, the oldest dropped first.
-_HINTED: dict[tuple[int, float, float, float, float, float], Solver] = {}
-HINT_CACHE_SIZE = 32
-
-
-def hinted_solver(catalog: Catalog, fov_range_deg: tuple[float, float], hint: SkyHint, cone_deg: float) -> Solver:
-    """A solver over the stars of ``catalog`` within ``cone_deg`` of the hint's centre, with a pattern index of
-    those stars for ``fov_range_deg`` (built in milliseconds; made once per process for each hint, cone and
-    range)."""
-    lo, hi = float(fov_range_deg[0]), float(fov_range_deg[1])
-    key = (catalog.payload_checksum, hint.ra_deg, hint.dec_deg, cone_deg, lo, hi)
-    s = _HINTED.get(key)
-    if s is None:
-        sub = catalog_subset(catalog, catalog.cone_ra_dec(hint.ra_deg, hint.dec_deg, math.radians(cone_deg)))
-        s = Solver(sub, PatternIndex.build(sub, lo, hi))
-        if len(_HINTED) >= HINT_CACHE_SIZE:
-            del _HINTED[next(iter(_HINTED))]
-        _HINTED[key] = s
-    return s
-
-
 def fov_from_scale(scale_arcsec_per_px: tuple[float, float], width_px: int) -> tuple[float, float]:
     """Pixel-scale bounds (arcsec per pixel at the centre, low and high, as ``solve-field --scale-low/-high``) ->
     the FOV estimate and its largest error, degrees across ``width_px``, for a pinhole
@@ -630,19 +582,14 @@ _Stage = Callable[[], list[tuple[tuple[float, float], Solver]]]
 
 
 def _stages(ranges: list[tuple[float, float]], solver: Solver | None, catalog: Catalog | None,
-            hint: SkyHint | None, epoch_jyear: float | None, width_px: int, height_px: int) -> list[_Stage]:
+            epoch_jyear: float | None) -> list[_Stage]:
     """The searches of :func:`solve_image`: the given solver alone; else the first range alone, then the rest
     together (one core call), each over the range's catalog (``catalog``, else :func:`range_catalog` at the
-    epoch), restricted to the hint's cone when there is one."""
+    epoch). A hint does not change them: the core rejects every candidate outside its cone."""
     if solver is not None:
         return [lambda: [(ranges[0], solver)]]
 
     def make(r: tuple[float, float]) -> Solver:
-        cat = catalog if catalog is not None else range_catalog(r, epoch_jyear)
-        if hint is not None:
-            cone = hint_cone_deg(hint, r[1], width_px, height_px)
-            if cone < 180.0:
-                return hinted_solver(cat, r, hint, cone)
         if catalog is not None:
             return _catalog_solver(catalog, r)
         return default_solver(r, epoch_jyear)
@@ -695,9 +642,9 @@ def solve_image(
     and ``fov_max_error_deg``, or pixel-scale bounds ``scale_arcsec_per_px = (low, high)`` arcsec/px, as
     solve-field's) or a camera, the ranges that hold its FOV; ``timeout_s`` bounds them all together.
 
-    ``hint`` (:class:`SkyHint`): only the catalog stars within the hint's radius plus the widest frame's
-    half-diagonal are searched (a small pattern index of them, built once per hint and range in a process), and a
-    solution whose boresight lies outside the radius is not :attr:`ImageSolution.solved`. ``epoch_jyear``: the
+    ``hint`` (:class:`SkyHint`): the core rejects every candidate attitude whose boresight lies farther than the
+    hint's radius from its centre, before verifying it, and so a refined solution (the same cached indexes, the
+    whole catalog for verification). ``epoch_jyear``: the
     catalogs compiled at that epoch (proper motion; cached) instead of the shipped J2027.0. ``catalog`` (e.g. from
     ``startrack catalog build``) replaces the shipped catalogs for every range; ``solver`` (e.g.
     :func:`solver_for_catalog`) replaces all the searches. ``gain_e_per_dn`` (the sensor's gain) lets each star's
@@ -750,7 +697,8 @@ def solve_image(
     if hint is not None and not isinstance(hint, SkyHint):
         raise InvalidParameterError(f"hint must be a SkyHint, got {type(hint).__name__}")
     fov = cam.fov_x_deg if cam is not None else fov_deg
-    stages = _stages(_search_order(fov), solver, catalog, hint, epoch_jyear, int(w), int(h))
+    stages = _stages(_search_order(fov), solver, catalog, epoch_jyear)
+    cone = None if hint is None else (hint.ra_deg, hint.dec_deg, hint.radius_deg)
     pixels = np.ascontiguousarray(data)
     t_start = time.perf_counter()
     times = [0.0, 0.0]  # detection, solver: every attempt
@@ -779,6 +727,7 @@ def solve_image(
                 saturation_dn=saturation,
                 gain_e_per_dn=gain_e_per_dn,
                 also=[s for _, s in searches[1:]],
+                boresight_cone_deg=cone,
             )
             times[0] += out.detect_time_s
             times[1] += out.result.solve_time_s
@@ -807,7 +756,8 @@ def solve_image(
                     "width_px": int(w), "height_px": int(h),
                     "fov_estimate_deg": 0.5 * (lo + hi) if fov_deg is None else float(fov_deg),
                     "fov_max_error_deg": 0.5 * (hi - lo) if fov_deg is None else float(fov_max_error_deg)}
-                res = s.solve(xy, sigma_px=det.sigma_px, timeout_s=None if left is None else max(left, 0.0), **kw)
+                res = s.solve(xy, sigma_px=det.sigma_px, timeout_s=None if left is None else max(left, 0.0),
+                              boresight_cone_deg=cone, **kw)
                 times[1] += res.solve_time_s
                 if res.status != "no_match":
                     break

@@ -14,8 +14,8 @@ use pyo3::prelude::*;
 use startrack::catalog::Catalog;
 use startrack::detect::DetectConfig;
 use startrack::identify::{
-    ImageSolveConfig, ImageSolver, IndexParams, Optics, PatternIndex, SearchRange, Solution, SolveOutcome, SolveParams,
-    Solver,
+    BoresightCone, ImageSolveConfig, ImageSolver, IndexParams, Optics, PatternIndex, SearchRange, Solution,
+    SolveOutcome, SolveParams, Solver,
 };
 use startrack::units::{ARCSEC, DEG};
 
@@ -298,6 +298,7 @@ impl PySolver {
             max_sigma_cross_rad: max_sigma_cross_arcsec * ARCSEC,
             max_sigma_roll_rad: max_sigma_roll_arcsec * ARCSEC,
             max_residual_ratio,
+            boresight_cone: None,
         };
         params.validate().py()?;
         if index.get().inner.catalog_checksum() != catalog.get().inner.params().payload_checksum {
@@ -314,7 +315,8 @@ impl PySolver {
     /// :meth:`solve` (the frame size is the image's). Failing to solve is a result; ShapeError for a camera of
     /// another size than the image, InvalidParameterError for bad settings.
     #[pyo3(signature = (image, *, camera=None, fov_estimate_deg=None, fov_max_error_deg=0.0, timeout_s=None,
-        max_candidates=None, max_centroids=100, saturation_dn=None, gain_e_per_dn=None, also=None))]
+        max_candidates=None, max_centroids=100, saturation_dn=None, gain_e_per_dn=None, also=None,
+        boresight_cone_deg=None))]
     #[allow(clippy::too_many_arguments)]
     fn solve_image(
         &self,
@@ -329,12 +331,13 @@ impl PySolver {
         saturation_dn: Option<f64>,
         gain_e_per_dn: Option<f64>,
         also: Option<Vec<Py<PySolver>>>,
+        boresight_cone_deg: Option<(f64, f64, f64)>,
     ) -> PyResult<PyImageSolveResult> {
         if camera.is_some() && fov_estimate_deg.is_some() {
             return Err(InvalidParameterError::new_err("give camera= or fov_estimate_deg=, not both"));
         }
         let also = also.unwrap_or_default();
-        let params = self.params_with(timeout_s, max_candidates)?;
+        let params = self.params_with(timeout_s, max_candidates, boresight_cone_deg)?;
         let cfg = ImageSolveConfig {
             detect: DetectConfig {
                 max_stars: count("max_centroids", max_centroids)?,
@@ -399,7 +402,7 @@ impl PySolver {
     /// Failing to solve is a result (`status`), not an exception; InvalidParameterError / ShapeError for bad
     /// input (NaN centroids, absurd FOV, missing frame size).
     #[pyo3(signature = (xy_px, *, camera=None, width_px=None, height_px=None, fov_estimate_deg=None,
-        fov_max_error_deg=0.0, sigma_px=None, timeout_s=None, max_candidates=None))]
+        fov_max_error_deg=0.0, sigma_px=None, timeout_s=None, max_candidates=None, boresight_cone_deg=None))]
     #[allow(clippy::too_many_arguments)]
     fn solve(
         &self,
@@ -413,6 +416,7 @@ impl PySolver {
         sigma_px: Option<SigmaArg<'_>>,
         timeout_s: Option<f64>,
         max_candidates: Option<i64>,
+        boresight_cone_deg: Option<(f64, f64, f64)>,
     ) -> PyResult<PySolveResult> {
         let frame_side = |name: &str, v: Option<i64>| -> PyResult<Option<u32>> {
             v.map(|v| {
@@ -445,7 +449,7 @@ impl PySolver {
             _ => (0, 0), // neither camera nor FOV: optics_from_args says so
         };
         let optics = optics_from_args(camera, fov_estimate_deg, fov_max_error_deg, w, h)?;
-        let params = self.params_with(timeout_s, max_candidates)?;
+        let params = self.params_with(timeout_s, max_candidates, boresight_cone_deg)?;
         let catalog = &self.catalog.get().inner;
         let index = &self.index.get().inner;
         let scratch = &self.scratch;
@@ -461,8 +465,14 @@ impl PySolver {
 }
 
 impl PySolver {
-    /// This solver's parameters with a call's `max_candidates`; checks `timeout_s` (finite, > 0).
-    fn params_with(&self, timeout_s: Option<f64>, max_candidates: Option<i64>) -> PyResult<SolveParams> {
+    /// This solver's parameters with a call's `max_candidates` and boresight cone (`(ra_deg, dec_deg, radius_deg)`);
+    /// checks `timeout_s` (finite, > 0).
+    fn params_with(
+        &self,
+        timeout_s: Option<f64>,
+        max_candidates: Option<i64>,
+        boresight_cone_deg: Option<(f64, f64, f64)>,
+    ) -> PyResult<SolveParams> {
         if let Some(t) = timeout_s {
             if !(t.is_finite() && t > 0.0) {
                 return Err(InvalidParameterError::new_err(format!("invalid timeout_s = {t}: must be finite and > 0")));
@@ -471,6 +481,9 @@ impl PySolver {
         let mut params = self.params;
         if let Some(m) = opt_count("max_candidates", max_candidates)? {
             params.max_candidates = m;
+        }
+        if let Some((ra, dec, r)) = boresight_cone_deg {
+            params.boresight_cone = Some(BoresightCone::from_ra_dec(ra * DEG, dec * DEG, r * DEG).py()?);
         }
         Ok(params)
     }

@@ -11,7 +11,7 @@ use rand::RngExt;
 use rand::seq::SliceRandom;
 use startrack::Error;
 use startrack::identify::{
-    IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver, ln_poisson_tail,
+    BoresightCone, IndexParams, Optics, PatternIndex, Solution, SolveOutcome, SolveParams, Solver, ln_poisson_tail,
 };
 use startrack::units::{ARCSEC, DEG, angle_between};
 
@@ -164,6 +164,42 @@ fn random_points_never_solve() {
         let params = SolveParams { max_candidates: 20_000, ..SolveParams::default() };
         let out = Solver::new().solve(catalog(), index(), &xy, None, optics, &params, &mut |_| false).unwrap();
         assert!(!matches!(out, SolveOutcome::Solved(_)), "trial {t}: random points solved: {out:?}");
+    }
+}
+
+/// A boresight cone (sky hint) about the truth solves as blind does; one that leaves the truth out never gives an
+/// attitude outside it (the true one is rejected, and no wrong one inside is accepted); bad cones are named.
+#[test]
+fn boresight_cone_keeps_solutions_inside() {
+    let mut r = rng(19);
+    for t in 0..20 {
+        let fr = frame(&mut r, (12.0, 16.0), 3, 30, 0.0);
+        let opt = fov_optics(&fr, None, 0.0);
+        let b = fr.truth.inverse_transform_vector(&Vector3::z());
+        let (ra, dec) = (b.y.atan2(b.x), b.z.asin());
+        let go = |cone: Option<BoresightCone>| {
+            let params = SolveParams { max_candidates: 5_000, boresight_cone: cone, ..SolveParams::default() };
+            Solver::new().solve(catalog(), index(), &fr.xy, None, opt, &params, &mut |_| false).unwrap()
+        };
+        let blind = go(None);
+        let inside = go(Some(BoresightCone::from_ra_dec(ra, dec, 2.0 * DEG).unwrap()));
+        match (&blind, &inside) {
+            (SolveOutcome::Solved(a), SolveOutcome::Solved(h)) => {
+                assert!(boresight_error(h, &fr) < 60.0 * ARCSEC, "trial {t}");
+                assert!(angle_between(&a.cam_from_icrs.inverse_transform_vector(&Vector3::z()), &b) < 0.1 * DEG);
+            }
+            (SolveOutcome::Solved(_), o) => panic!("trial {t}: blind solved, hinted {o:?}"),
+            _ => {}
+        }
+        // The cone 10 deg away with a 5 deg radius holds no true attitude.
+        let off = BoresightCone::from_ra_dec(ra, (dec + 10.0 * DEG).min(89.0 * DEG), 5.0 * DEG).unwrap();
+        if let SolveOutcome::Solved(s) = go(Some(off)) {
+            assert!(off.contains(&s.cam_from_icrs), "trial {t}: a solution outside the cone");
+            panic!("trial {t}: a wrong attitude inside the cone: {:?}", s.cam_from_icrs);
+        }
+    }
+    for (ra, dec, rad) in [(f64::NAN, 0.0, 0.1), (0.0, 2.0, 0.1), (0.0, 0.0, 0.0), (0.0, 0.0, 4.0)] {
+        assert!(matches!(BoresightCone::from_ra_dec(ra, dec, rad), Err(Error::InvalidParameter { .. })));
     }
 }
 

@@ -452,7 +452,7 @@ def _solve_one(job: Job) -> dict[str, Any]:
 def _searched(camera: Any, opts: dict[str, Any], hint: Any, sol: Any) -> dict[str, Any]:
     """What the solve searched: the FOV range(s) (deg across the width), the sky and the catalog, and how to widen
     the search."""
-    from startrack.solve import SEARCH_RANGES_DEG, _search_order, fov_from_scale, hint_cone_deg
+    from startrack.solve import SEARCH_RANGES_DEG, fov_from_scale
 
     widen: list[str] = []
     if camera is not None:
@@ -472,12 +472,8 @@ def _searched(camera: Any, opts: dict[str, Any], hint: Any, sol: Any) -> dict[st
     if hint is None:
         sky = "the whole sky"
     else:
-        sky = f"the sky within {hint.radius_deg:g} deg of the hint RA {hint.ra_deg:g} Dec {hint.dec_deg:g}"
-        if sol is not None:
-            fov = camera.camera.fov_x_deg if camera is not None else (
-                0.5 * (fov_ranges[0][0] + fov_ranges[0][1]) if len(fov_ranges) == 1 else None)
-            cone = hint_cone_deg(hint, _search_order(fov)[0][1], sol.width_px, sol.height_px)
-            sky += f" (catalog stars within {cone:g} deg of it; the hint excluded the rest of the sky)"
+        sky = (f"boresights within {hint.radius_deg:g} deg of the hint RA {hint.ra_deg:g} Dec {hint.dec_deg:g} "
+               "(the hint excluded the rest of the sky)")
         widen.insert(0, "a larger --radius-deg, or no hint")
     return {"fov_ranges_deg": fov_ranges, "catalog": _catalog_name(opts), "sky": sky, "widen": "; ".join(widen)}
 

@@ -82,6 +82,9 @@ impl Solver {
             return Ok(None);
         };
         let q = est.cam_from_icrs;
+        if params.boresight_cone.is_some_and(|c| !c.contains(&q)) {
+            return Ok(None);
+        }
         let r_match_rad = r_match_px / f;
         for k in 0..4 {
             if angle_between(&img[k], &(q * cat[k])) > r_match_rad {

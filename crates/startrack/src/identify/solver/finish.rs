@@ -172,6 +172,9 @@ impl Solver {
         tried: usize,
     ) -> Option<(Matrix3<f64>, f64)> {
         let Problem { ref frame, params, .. } = *p;
+        if params.boresight_cone.is_some_and(|c| !c.contains(r.q)) {
+            return None;
+        }
         if let Some(sig) = p.sigma_px {
             let fitted = 3 + usize::from(!frame.known) + usize::from(!frame.known && self.k1 != 0.0);
             if !residuals_consistent(r.matches, sig, r.f, fitted, params.max_residual_ratio) {

@@ -168,6 +168,40 @@ pub struct SolveParams {
     /// sigmas are not what the caller says (>= 1; infinity: never; default 3). On the 21 shared real frames the
     /// ratio is 0.6-1.8 with detection's sigmas.
     pub max_residual_ratio: f64,
+    /// Where the boresight may be (a sky hint): a candidate whose boresight lies outside is rejected before
+    /// verification, and so is a refined solution (`None`, the default: anywhere).
+    pub boresight_cone: Option<BoresightCone>,
+}
+
+/// A cone on the sky: the boresight (camera +Z) must be within `radius_rad` of `axis_icrs`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoresightCone {
+    axis_icrs: Vector3<f64>,
+    cos_radius: f64,
+}
+
+impl BoresightCone {
+    /// The cone about (`ra_rad`, `dec_rad`) of half-angle `radius_rad` (in (0, pi]); errors name the field.
+    pub fn from_ra_dec(ra_rad: f64, dec_rad: f64, radius_rad: f64) -> Result<Self> {
+        if !ra_rad.is_finite() {
+            return Err(Error::invalid("boresight_cone ra", ra_rad, "finite"));
+        }
+        if !(dec_rad.abs() <= std::f64::consts::FRAC_PI_2) {
+            return Err(Error::invalid("boresight_cone dec", dec_rad, "in [-pi/2, pi/2] rad"));
+        }
+        if !(radius_rad > 0.0 && radius_rad <= std::f64::consts::PI) {
+            return Err(Error::invalid("boresight_cone radius", radius_rad, "in (0, pi] rad"));
+        }
+        let (sd, cd) = dec_rad.sin_cos();
+        let (sa, ca) = ra_rad.sin_cos();
+        Ok(BoresightCone { axis_icrs: Vector3::new(cd * ca, cd * sa, sd), cos_radius: radius_rad.cos() })
+    }
+
+    /// Whether the boresight of the attitude `cam_from_icrs` lies inside.
+    pub fn contains(&self, cam_from_icrs: &UnitQuaternion<f64>) -> bool {
+        let boresight_icrs = cam_from_icrs.inverse_transform_vector(&Vector3::z());
+        boresight_icrs.dot(&self.axis_icrs) >= self.cos_radius
+    }
 }
 
 impl Default for SolveParams {
@@ -186,6 +220,7 @@ impl Default for SolveParams {
             max_sigma_cross_rad: 40.0 * crate::units::ARCSEC,
             max_sigma_roll_rad: 400.0 * crate::units::ARCSEC,
             max_residual_ratio: 3.0,
+            boresight_cone: None,
         }
     }
 }
