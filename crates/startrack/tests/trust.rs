@@ -202,7 +202,10 @@ fn replay() {
     );
     if !t.known_camera {
         let known = Trial { known_camera: true, ..hostile(seed) };
-        println!("with the camera known: {:?}", run(&mut Solver::new(), &known).map(|(b, r, z)| (b / ARCMIN * 60.0, r / ARCMIN * 60.0, z)));
+        println!(
+            "with the camera known: {:?}",
+            run(&mut Solver::new(), &known).map(|(b, r, z)| (b / ARCMIN * 60.0, r / ARCMIN * 60.0, z))
+        );
     }
     let SolveOutcome::Solved(s) = out else {
         println!("{out:?}");
@@ -231,9 +234,9 @@ fn replay() {
             m.pixel[0],
             m.pixel[1],
             m.residual_rad / pixel_rad,
-            t.camera.ray_to_pixel(&(t.truth * catalog().v_icrs()[m.catalog_index])).map_or(f64::NAN, |p| {
-                (p[0] - m.pixel[0]).hypot(p[1] - m.pixel[1])
-            })
+            t.camera
+                .ray_to_pixel(&(t.truth * catalog().v_icrs()[m.catalog_index]))
+                .map_or(f64::NAN, |p| { (p[0] - m.pixel[0]).hypot(p[1] - m.pixel[1]) })
         );
     }
 }
