@@ -117,7 +117,7 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, scheduler: Any = None,
     out = Path(out_dir)
     store.prepare_out_dir(out, spec, overwrite)
     res = CampaignResult(out, spec)
-    todo = []
+    todo: list[int] = []
     for k in range(spec.n_chunks):
         (res.chunks_skipped if store.chunk_done(out, spec, k) else todo).append(k)
     run_id = uuid.uuid4().hex[:12]
