@@ -149,7 +149,8 @@ def calibrate(frames: Any, camera: Any = None, *, free: tuple[str, ...] | None =
               k3: bool = False, fix: tuple[str, ...] = (), epoch_jyear: float | None = None,
               k_sigma: float = K_SIGMA, sigma_floor_px: float = SIGMA_FLOOR_PX, max_sigma_px: float = MAX_SIGMA_PX,
               max_correlation: float = MAX_CORRELATION, max_centroids: int = 100, timeout_s: float | None = 10.0,
-              gain_e_per_dn: float | None = None, skip_unsolved: bool = False) -> Calibration:
+              gain_e_per_dn: float | None = None, skip_unsolved: bool = False, rematch: bool = True,
+              rematch_mag_limit_v: float | None = None) -> Calibration:
     """Calibrates a camera from star frames.
 
     Parameters
@@ -170,6 +171,10 @@ def calibrate(frames: Any, camera: Any = None, *, free: tuple[str, ...] | None =
         As :func:`startrack.solve.solve_image`.
     skip_unsolved : bool
         Leave out frames that do not solve (named in the notes) instead of raising.
+    rematch : bool
+        After the first fit, match each frame's detections again to every catalog star (V <= 9, or
+        ``rematch_mag_limit_v``) the fitted camera images, within 5 times the fit's residual RMS (at least 1 px),
+        and fit again: more stars, and more of them toward the field edges, where the distortion shows.
 
     Raises
     ------
@@ -196,8 +201,20 @@ def calibrate(frames: Any, camera: Any = None, *, free: tuple[str, ...] | None =
         assert r.focal_length_px is not None
         start = CameraDescription(width_px=solved[0].width_px, height_px=solved[0].height_px,
                                   focal_length_px=float(r.focal_length_px), k1=float(r.distortion_k1 or 0.0))
-    fit = fit_camera([s.observations for s in solved], start.camera, free=free, k_sigma=k_sigma,
-                     sigma_floor_px=sigma_floor_px, max_sigma_px=max_sigma_px, max_correlation=max_correlation)
+    opts = {"free": free, "k_sigma": k_sigma, "sigma_floor_px": sigma_floor_px, "max_sigma_px": max_sigma_px,
+            "max_correlation": max_correlation}
+    fit = fit_camera([s.observations for s in solved], start.camera, **opts)  # type: ignore[arg-type]
+    if rematch:
+        from startrack.calibrate.frames import rematch as rematch_frame
+        from startrack.solve import catalog_at, deep_catalog
+
+        cat = deep_catalog(epoch_jyear) if rematch_mag_limit_v is None else catalog_at(rematch_mag_limit_v,
+                                                                                        epoch_jyear)
+        radius = max(1.0, 5.0 * fit.rms_px)
+        obs = [rematch_frame(s, fit.camera, q, cat, radius) for s, q in zip(solved, fit.cam_from_icrs_xyzw,
+                                                                            strict=True)]
+        solved = [replace(s, observations=o) for s, o in zip(solved, obs, strict=True)]
+        fit = fit_camera(obs, start.camera, **opts)  # type: ignore[arg-type]
     from startrack.calibrate.report import toml_summary
 
     if skipped:

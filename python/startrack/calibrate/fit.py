@@ -8,8 +8,8 @@ the catalog directions ``v_icrs_ij``. The model pixel of a star is the core's ve
 starting attitude (``cam_from_icrs``) and ``d_i`` a rotation vector (three numbers, rad). The camera's free
 parameters (focal length, principal point, tilt, k1, k2, optionally k3 and p1/p2) and every ``d_i`` are fitted
 together by :func:`scipy.optimize.least_squares` on the residuals ``(model - xy) / sigma_eff`` with
-``sigma_eff = sqrt(sigma^2 + floor^2)``; the Jacobian is finite differences over the binding (no lens formula in
-Python). Internally each parameter is an offset from its start in units of about one pixel of image motion at the
+``sigma_eff = sqrt(sigma^2 + floor^2)``; the Jacobian is forward differences over the binding (no lens formula in
+Python; :meth:`_Problem.jacobian`). Internally each parameter is an offset from its start in units of about one pixel of image motion at the
 sensor corner, so that one finite-difference step suits all of them.
 
 Outliers: fit, compute the robust scale ``s = 1.4826 MAD`` of the weighted residuals, drop the matches with a
@@ -18,7 +18,7 @@ coordinate beyond ``k_sigma * s``, refit; until nothing more is dropped.
 Covariance: ``C = s2 (J^T J)^-1`` at the solution, ``s2 = sum r^2 / (m - n)`` (the residual variance, so the
 sigmas hold even when the centroid sigmas are off by a common factor). A parameter is *not determined* when its
 1-sigma moves the image of a star at the sensor corner by more than ``max_sigma_px``, or when its correlation with
-another parameter (camera or attitude) exceeds ``max_correlation`` in absolute value; it is then fixed at its
+another camera parameter exceeds ``max_correlation`` in absolute value; it is then fixed at its
 start value, in the order of :data:`FIX_ORDER`, and the fit is repeated, and the result says so.
 """
 
@@ -259,9 +259,37 @@ class _Problem:
             parts.append(r.reshape(-1))
         return np.concatenate(parts)
 
+    def jacobian(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Forward differences over the binding, step 1e-6 (about 1e-6 px of image motion): a camera
+        re-built per free camera parameter; the attitude columns project the rotated rays of their frame only
+        through the same camera (block-sparse, so 3 cheap projections per frame instead of a camera each)."""
+        h = 1e-6
+        base = self.residuals(x)
+        jac = np.zeros((len(base), len(x)))
+        for k in range(self.n_cam):
+            xp = x.copy()
+            xp[k] += h
+            jac[:, k] = (self.residuals(xp) - base) / h
+        try:
+            cam = camera_from_vector(self.w, self.h, self.theta(x))
+        except InvalidParameterError:
+            return jac
+        row = 0
+        for i, (f, r0, d) in enumerate(zip(self.frames, self.r0, self.deltas(x), strict=True)):
+            m = self.masks[i]
+            n = 2 * int(m.sum())
+            for a in range(3):
+                dp = d.copy()
+                dp[a] += h * self.scale_att
+                r = (cam.ray_to_pixel(f.v_icrs[m] @ rotate(dp, r0).T) - f.xy_px[m]) * self.weights[i][m, None]
+                r[~np.isfinite(r)] = _NOT_IMAGED
+                jac[row:row + n, self.n_cam + 3 * i + a] = (r.reshape(-1) - base[row:row + n]) / h
+            row += n
+        return jac
+
     def solve(self, x0: npt.NDArray[np.float64]) -> Any:
-        return least_squares(self.residuals, x0, method="trf", x_scale=1.0, diff_step=1e-6, xtol=1e-12,
-                             ftol=1e-12, gtol=1e-12, max_nfev=200 * (len(x0) + 1))
+        return least_squares(self.residuals, x0, jac=lambda x: self.jacobian(x), method="lm", x_scale=1.0,
+                             xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200 * (len(x0) + 1))
 
     def weighted_residuals(self, x: npt.NDArray[np.float64]) -> list[npt.NDArray[np.float64]]:
         """Per frame, (model - xy) * weight for every match (rejected ones included), (N_i, 2)."""
@@ -305,7 +333,7 @@ def fit_camera(frames: list[FrameObservations], start: Camera, *, free: tuple[st
         Added in quadrature to each centroid's sigma, px (>= 0).
     max_sigma_px, max_correlation : float
         A parameter whose 1-sigma moves a corner star by more than ``max_sigma_px`` pixels, or with
-        |correlation| above ``max_correlation`` with another parameter, is fixed at its start value.
+        |correlation| above ``max_correlation`` with another camera parameter, is fixed at its start value.
 
     Raises
     ------
@@ -320,9 +348,10 @@ def fit_camera(frames: list[FrameObservations], start: Camera, *, free: tuple[st
     unknown = [p for p in free if p not in PARAMETERS]
     if unknown:
         raise InvalidParameterError(f"unknown camera parameter(s) {', '.join(unknown)} (known: {', '.join(PARAMETERS)})")
-    for name, v, lo in (("k_sigma", k_sigma, 0.0), ("max_sigma_px", max_sigma_px, 0.0)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > lo):
-            raise InvalidParameterError(f"invalid {name} = {v!r}: must be finite and > {lo:g}")
+    if not (isinstance(k_sigma, (int, float)) and math.isfinite(k_sigma) and k_sigma > 0):
+        raise InvalidParameterError(f"invalid k_sigma = {k_sigma!r}: must be finite and > 0")
+    if not (isinstance(max_sigma_px, (int, float)) and max_sigma_px > 0):  # inf: never fix on the sigma
+        raise InvalidParameterError(f"invalid max_sigma_px = {max_sigma_px!r}: must be > 0 (inf allowed)")
     if not (isinstance(sigma_floor_px, (int, float)) and math.isfinite(sigma_floor_px) and sigma_floor_px >= 0):
         raise InvalidParameterError(f"invalid sigma_floor_px = {sigma_floor_px!r}: must be finite and >= 0")
     if sigma_floor_px == 0 and any(not np.all(f.sigma_px > 0) for f in frames):
@@ -385,19 +414,23 @@ def fit_camera(frames: list[FrameObservations], start: Camera, *, free: tuple[st
             corr_x = cov_x / np.outer(sig_x, sig_x)
         # Which free camera parameters are not determined.
         undetermined: dict[str, str] = {}
+        nc_free = prob.n_cam
         for k, j in enumerate(prob.free_idx):
             name = PARAMETERS[j]
             sigma_param = sig_x[k] * prob.scale[j]
             motion = sigma_param * sens[j]
-            others = np.abs(np.delete(corr_x[k], k))
-            cmax = float(np.nanmax(others)) if others.size else 0.0
+            # Correlations among the camera parameters only: a camera parameter is always strongly correlated with
+            # the attitudes it shifts (the principal point with every frame's pointing); that alone is not a
+            # degeneracy, and when it is one (one narrow frame) the sigma bound catches it.
+            cam_corr = np.abs(np.where(np.arange(nc_free) == k, 0.0, corr_x[k, :nc_free]))
+            cmax = float(np.nanmax(cam_corr)) if nc_free > 1 else 0.0
             if not math.isfinite(motion) or motion > max_sigma_px:
                 undetermined[name] = (f"1-sigma {_fmt_value(name, sigma_param)} moves a corner star by "
                                       f"{motion:.3g} px > {max_sigma_px:g} px")
             elif cmax > max_correlation:
-                partner = int(np.nanargmax(np.where(np.arange(n) == k, -1.0, np.abs(corr_x[k]))))
+                partner = int(np.nanargmax(cam_corr))
                 undetermined[name] = (f"|correlation| {cmax:.6f} > {max_correlation:g} with "
-                                      f"{_x_name(partner, prob, frames)}")
+                                      f"{_report_name(PARAMETERS[prob.free_idx[partner]])}")
         if not undetermined:
             break
         victim = next(p for p in FIX_ORDER if p in undetermined)
@@ -461,9 +494,3 @@ def _fmt_value(name: str, v: float) -> str:
         return f"{v:.4g} px"
     return f"{v:.4g}"
 
-
-def _x_name(k: int, prob: _Problem, frames: list[FrameObservations]) -> str:
-    if k < prob.n_cam:
-        return _report_name(PARAMETERS[prob.free_idx[k]])
-    i, axis = divmod(k - prob.n_cam, 3)
-    return f"the attitude of {frames[i].name} (about {'XYZ'[axis]})"

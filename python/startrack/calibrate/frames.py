@@ -102,3 +102,30 @@ def solve_frames(frames: list[Any], camera: Camera | None = None, *, epoch_jyear
         out.append(SolvedFrame(name, sol.width_px, sol.height_px, sol, observations_from_solution(name, sol, catalog)))
     return out
 
+
+
+def rematch(frame: SolvedFrame, cam: Camera, cam_from_icrs_xyzw: Any, catalog: Catalog, radius_px: float
+            ) -> FrameObservations:
+    """The frame's detections matched again to every catalog star the camera ``cam`` images at the attitude: a
+    detection and a star match when each is the other's nearest and they lie within ``radius_px``, and no other
+    catalog star lies within ``2 radius_px`` of the detection (no ambiguous pairs). Used after a first fit, when
+    the model is good enough to reach the fainter stars and the field edges the solver's own model did not."""
+    from scipy.spatial import cKDTree
+
+    sol = frame.solution
+    field = catalog.stars_in_field(cam, cam_from_icrs_xyzw)
+    xy_cat = np.asarray(field.pixel_xy, dtype=np.float64).reshape(-1, 2)
+    xy_det = np.asarray(sol.xy_px, dtype=np.float64).reshape(-1, 2)
+    if len(xy_cat) < 3 or len(xy_det) < 3:
+        return frame.observations
+    tree_cat, tree_det = cKDTree(xy_cat), cKDTree(xy_det)
+    d, j = tree_cat.query(xy_det, k=2)  # nearest two catalog stars of each detection
+    _, back = tree_det.query(xy_cat[j[:, 0]])
+    ok = (d[:, 0] <= radius_px) & (d[:, 1] > 2.0 * radius_px) & (back == np.arange(len(xy_det)))
+    if ok.sum() < frame.observations.n_stars:
+        return frame.observations
+    ci = np.flatnonzero(ok)
+    idx = np.asarray(field.catalog_index)[j[ci, 0]]
+    return FrameObservations(name=frame.name, xy_px=xy_det[ci], sigma_px=np.asarray(sol.sigma_px)[ci],
+                             v_icrs=catalog.v_icrs[idx], hip=catalog.hip[idx],
+                             cam_from_icrs_xyzw=np.asarray(cam_from_icrs_xyzw, dtype=np.float64))
