@@ -11,6 +11,7 @@ calibrates from the default camera as the start:
 
     .venv/bin/python scripts/calibration_study.py --reps 200 --budget-s 900 -o calibration_study.json
     .venv/bin/python scripts/calibration_study.py --esa --virgo      # the real frames (reference.tsv)
+    .venv/bin/python scripts/calibration_study.py --sensitivity --frames 200   # Figs. 23-25 -> docs/img/
 
 Prints a summary table; ``-o`` writes every repetition as JSON.
 """
@@ -116,6 +117,50 @@ def real_frames(esa: bool, virgo: bool) -> None:
             print(cal.report_text())
 
 
+def sensitivity(n_frames: int) -> None:
+    """Figs. 23-25: attitude error (bias removed) against a focal-length, principal-point and tilt error, Monte
+    Carlo and first order, default camera; figures in docs/img/calibration-sensitivity-*.png."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from startrack.calibrate import sensitivity as S
+
+    desc = default_camera()
+    fields = S.simulate_fields(desc, n_frames, seed=1)
+    b_cross, b_roll = S.baseline(fields, desc.camera)
+    print(f"{len(fields.xy_px)} solved frames of {n_frames}; noise floor: cross-boresight {b_cross:.3f}\", "
+          f"roll {b_roll:.3f}\" RMS")
+    sweeps = {"focal_length": (np.linspace(0, 1e-3, 11)[1:], 1e2, "focal-length error dF/F, %", "23"),
+              "principal_point": (np.linspace(0, 20, 11)[1:], 1.0, "principal-point error, px", "24"),
+              "tilt": (np.linspace(0, 2, 11)[1:], 1.0, "focal-plane tilt error, deg", "25")}
+    img = Path(__file__).resolve().parents[1] / "docs" / "img"
+    for kind, (errs, xs, xlabel, fig_no) in sweeps.items():
+        pts = S.monte_carlo(fields, desc.camera, kind, errs)
+        print(f"\nFig. {fig_no}: {S.PERTURBATIONS[kind]}")
+        print(f"{'error':>10} {'cross MC':>9} {'cross 1st':>9} {'roll MC':>8} {'roll 1st':>8} {'cross bias':>10}")
+        for p in pts:
+            print(f"{p.error:>10.4g} {p.cross_rms:>8.3f}\" {p.cross_rms_analytic:>8.3f}\" {p.roll_rms:>7.3f}\" "
+                  f"{p.roll_rms_analytic:>7.3f}\" {p.cross_bias:>9.2f}\"")
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        x = np.array([0.0, *[p.error for p in pts]]) * xs
+        for attr, base, color, label in (("cross", b_cross, "tab:blue", "boresight (cross-boresight)"),
+                                         ("roll", b_roll, "tab:red", "roll")):
+            mc = np.array([base, *[getattr(p, f"{attr}_rms") for p in pts]]) / base
+            an = np.array([base, *[getattr(p, f"{attr}_rms_analytic") for p in pts]]) / base
+            ax.plot(x, mc, "o", color=color, label=f"{label}: Monte Carlo")
+            ax.plot(x, an, "-", color=color, label=f"{label}: first order")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("relative accuracy (RMS error / RMS with the true camera)")
+        ax.set_title(f"Fig. {fig_no}: default camera, {len(fields.xy_px)} frames (bias removed)", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(img / f"calibration-sensitivity-{kind.replace('_', '-')}.png", dpi=100)
+        plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--reps", type=int, default=200)
@@ -125,7 +170,11 @@ def main() -> None:
     ap.add_argument("-o", "--output", type=Path, default=None)
     ap.add_argument("--esa", action="store_true", help="the 8 ESA frames instead of the simulation")
     ap.add_argument("--virgo", action="store_true", help="virgo.jpg instead of the simulation")
+    ap.add_argument("--sensitivity", action="store_true", help="Figs. 23-25 (--frames frames) instead")
     args = ap.parse_args()
+    if args.sensitivity:
+        sensitivity(args.frames)
+        return
     if args.esa or args.virgo:
         real_frames(args.esa, args.virgo)
         return
