@@ -76,7 +76,9 @@ NAN, INF = float("nan"), float("inf")
 #: Other names a message may use for an argument (the core's name for what the Python layer calls otherwise).
 ALIASES = {"fov_deg": ("fov_estimate_deg",), "fov_max_error_deg": ("fov_max_error",),
            "prior_q_xyzw": ("prior", "q_xyzw", "quaternion"), "cam_from_icrs_xyzw": ("q_xyzw",),
-           "max_sigma_cross_arcsec": ("max_sigma_cross",), "max_sigma_roll_arcsec": ("max_sigma_roll",)}
+           "max_sigma_cross_arcsec": ("max_sigma_cross",), "max_sigma_roll_arcsec": ("max_sigma_roll",),
+           "initial_rate_sigma_deg_s": ("initial_rate_sigma",), "width_px": ("image size",),
+           "height_px": ("image size",), "max_centroids": ("max_stars",)}
 
 
 # ==== hostile files ===============================================================================================
@@ -1302,7 +1304,7 @@ def api_cases(f: Files) -> list[ApiCase]:
     add("api-tracker-step", "Tracker.step(<64x48 frame>)", lambda: tracker().step(small(), 0.0),
         ("shape", "size", "frame", "width", "height", "camera"), "error")
     add("api-tracker-step", "Tracker.set_prior(nan)", lambda: tracker().set_prior(np.full(4, np.nan)),
-        ("prior", "quaternion"), "error")
+        ("prior", "quaternion", "q_xyzw"), "error")
     add("api-tracker-step", "Tracker.set_prior([1,2])", lambda: tracker().set_prior([1.0, 2.0]),
         ("prior", "quaternion", "shape"), "error")
     # Attitude and quaternion functions.
@@ -1372,7 +1374,7 @@ def api_cases(f: Files) -> list[ApiCase]:
     for key, val in (("fov", NAN), ("center", np.full(3, np.nan)), ("radius", -1.0), ("radius", NAN)):
         if key == "fov":
             fn = lambda: catalog().stars_in_field(camera(), np.full(4, np.nan))  # noqa: E731
-            names = ("quaternion", "cam_from_icrs")
+            names = ("quaternion", "cam_from_icrs", "q_xyzw")
         elif key == "center":
             fn = lambda: catalog().cone(np.full(3, np.nan), 0.1)  # noqa: E731
             names = ("center",)

@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+import pytest
+
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "scripts" / "hostile_suite.py"
@@ -88,6 +90,7 @@ def test_api_classifier() -> None:
     assert hs.classify_api(case, {"outcome": "hang"}) == "hang"
 
 
+@pytest.mark.hostile
 def test_quick_slice_is_clean(tmp_path: Path) -> None:
     out = tmp_path / "quick.json"
     proc = subprocess.run([sys.executable, os.fspath(SCRIPT), "--quick", "--out", os.fspath(out)],

@@ -339,6 +339,11 @@ class FrameSimulator:
         """
         cam = self.camera.camera
         _check_seed("seed", seed)
+        try:
+            cam_from_icrs_xyzw = np.asarray(cam_from_icrs_xyzw, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"invalid cam_from_icrs_xyzw = {cam_from_icrs_xyzw!r:.60}: must be a "
+                                        "quaternion (x, y, z, w) of 4 numbers") from None
         windows = _check_windows(windows)
         try:
             rate = None if rate_cam_rad_s is None else np.asarray(rate_cam_rad_s, dtype=np.float64)

@@ -344,6 +344,8 @@ def solve_centroids(
                 {"fov_deg": fov_deg, "fov_max_error_deg": fov_max_error_deg, "timeout_s": timeout_s})
     if solver is not None and not isinstance(solver, Solver):
         raise InvalidParameterError(f"solver must be a Solver, got {type(solver).__name__}")
+    if sigma_px is not None and np.asarray(sigma_px).dtype.kind not in "uif":
+        raise InvalidParameterError(f"invalid sigma_px = {sigma_px!r:.40}: must be a number or an array of numbers, px")
     s = default_solver() if solver is None else solver
     xy = _centroid_array(xy_px)
     cam = _as_camera(camera)
