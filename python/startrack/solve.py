@@ -642,7 +642,8 @@ def solve_image(
     Without a camera and FOV estimate, the :data:`SEARCH_RANGES_DEG` are searched in order (10-30 deg, then 4-10 deg
     with the deeper V <= 9 catalog, then 30-45 deg), each over its whole range; with an FOV estimate (``fov_deg``
     and ``fov_max_error_deg``, or pixel-scale bounds ``scale_arcsec_per_px = (low, high)`` arcsec/px, as
-    solve-field's) or a camera, the ranges that hold its FOV; ``timeout_s`` bounds them all together.
+    solve-field's) or a camera, the ranges that hold its FOV; ``timeout_s`` bounds them all together (not counting
+    the catalogs and indexes loaded or built on first use in the process).
 
     ``hint`` (:class:`SkyHint`): the core rejects every candidate attitude whose boresight lies farther than the
     hint's radius from its centre, before verifying it, and so a refined solution (the same cached indexes, the
@@ -706,8 +707,16 @@ def solve_image(
     times = [0.0, 0.0]  # detection, solver: every attempt
     core_detects = detect_options.is_default
 
+    loading_s = [0.0]  # catalogs and indexes loaded or built on first use: once a process, not the frame's time
+
     def budget() -> float | None:
-        return None if timeout_s is None else timeout_s - (time.perf_counter() - t_start)
+        return None if timeout_s is None else timeout_s - (time.perf_counter() - t_start - loading_s[0])
+
+    def load(stage: _Stage) -> list[tuple[tuple[float, float], Solver]]:
+        t = time.perf_counter()
+        searches = stage()
+        loading_s[0] += time.perf_counter() - t
+        return searches
 
     def search_core(px: npt.NDArray[Any]) -> Any:
         """The stages in order on ``px`` (the core detects) until one does not end in no match, within one
@@ -717,7 +726,7 @@ def solve_image(
             left = budget()
             if left is not None and left <= 0.0 and out is not None:
                 break
-            searches = stage()
+            searches = load(stage)
             left = budget()
             out = searches[0][1].solve_image(
                 px,
@@ -752,7 +761,7 @@ def solve_image(
             left = budget()
             if left is not None and left <= 0.0 and res is not None:
                 break
-            for (lo, hi), s in stage():
+            for (lo, hi), s in load(stage):
                 left = budget()
                 kw: dict[str, Any] = {"camera": cam} if cam is not None else {
                     "width_px": int(w), "height_px": int(h),
@@ -776,7 +785,8 @@ def solve_image(
 
     res, xy, sigma, frame_status, attempt = search(False)
     parity = 1
-    if mirror and res.status == "no_match" and (timeout_s is None or time.perf_counter() - t_start < timeout_s):
+    left = budget()
+    if mirror and res.status == "no_match" and (left is None or left > 0.0):
         # Nothing matched: the same searches on the left-right mirror (the sky seen through a diagonal mirror, or
         # a FITS written bottom-up and read top-down, has the other handedness; no rotation maps it onto the sky).
         m = search(True)

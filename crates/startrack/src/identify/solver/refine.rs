@@ -43,6 +43,10 @@ pub(super) struct Fit {
     pub(super) radius: f64,
 }
 
+/// A centroid with two catalog stars within this many pixels holds the light of both (a blended double) and is
+/// matched to neither in the refinement, pixels.
+pub const BLEND_RADIUS_PX: f64 = 2.5;
+
 impl Solver {
     /// Step 6: match everything, re-estimate `F`, QUEST with per-star sigma; then step 7 ([`Solver::finish`]).
     pub(super) fn refine(
@@ -222,7 +226,10 @@ impl Solver {
     /// result does not depend on the order of either list (ties aside). A centroid whose second-nearest star is
     /// less than twice as far as its nearest (a centroid between the two members of a double star) is left
     /// unmatched: either assignment is a fixed point of the refinement, so keeping it would make the result depend
-    /// on the candidate it started from. Fills `self.match_of`.
+    /// on the candidate it started from. So is a centroid with a second star within [`BLEND_RADIUS_PX`]: both
+    /// stars' light is in it (detection keeps one peak of two closer than 3 px), so it sits at their photocentre,
+    /// not at either star (hostile images: HIP 24019/24020, 12" apart, one blob 0.12 px from the brighter-ranked
+    /// member matched to the other, 5.2 sigma in roll). Fills `self.match_of`.
     pub(super) fn match_all(&mut self, xy: &[[f64; 2]], radius: f64) {
         let n = xy.len();
         let r2 = radius * radius;
@@ -260,7 +267,8 @@ impl Solver {
             let s = self.nearest_s[c].1;
             let mutual = s != usize::MAX && self.nearest_c[s].1 == c;
             // Squared distances: "second less than twice as far" is `second < 4 nearest`.
-            let ambiguous = self.second_s[c] < 4.0 * self.nearest_s[c].0;
+            let ambiguous =
+                self.second_s[c] < 4.0 * self.nearest_s[c].0 || self.second_s[c] < BLEND_RADIUS_PX * BLEND_RADIUS_PX;
             self.match_of.push(if mutual && !ambiguous { s } else { usize::MAX });
         }
     }
