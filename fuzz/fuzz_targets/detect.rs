@@ -85,6 +85,22 @@ fn detect_one(u: &mut Unstructured<'_>, det: &mut Detector, out: &mut Detections
     };
     det.detect_any_into(&frame, out);
     check(out, det.config().max_stars);
+    // More stars of the same frame reuse the scan and the measurements, and must equal a fresh detection with
+    // that many (Debug text: NaN fields).
+    if u.ratio(1u8, 4)? {
+        let more = u.int_in_range(1..=400usize)?;
+        let mut again = Detections::default();
+        det.detect_more_any_into(&frame, more, &mut again);
+        check(&again, more);
+        if let Ok(mut fresh) = Detector::new(startrack::detect::DetectConfig { max_stars: more, ..*det.config() }) {
+            let f = fresh.detect_any(&frame);
+            assert_eq!(
+                format!("{again:?}"),
+                format!("{f:?}"),
+                "detect_more_into({more}) differs from a fresh detection"
+            );
+        }
+    }
     let mut windows = Vec::new();
     for _ in 0..u.int_in_range(0..=8)? {
         let win = if u.arbitrary()? {
@@ -133,6 +149,15 @@ fn stamp_one(u: &mut Unstructured<'_>) -> Result<()> {
         fit_background: u.arbitrary()?,
     };
     let _ = measure(&stamp, &noise, &opts);
+    if let Some(s) = startrack::detect::centroid::check::fit_width(
+        &stamp,
+        &noise,
+        f64_near(u, 10.0 + sw as f64 / 2.0)?,
+        f64_near(u, 10.0 + sh as f64 / 2.0)?,
+        f64_near(u, 1.0)?,
+    ) {
+        assert!(s.is_finite() && s >= 0.3, "fitted width {s}");
+    }
     Ok(())
 }
 
