@@ -39,7 +39,8 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from startrack.catalog import load_catalog
-from startrack.solve import sip_terms, solve_image
+from startrack.solve import solve_image
+from startrack.wcs import sip_terms
 
 F64 = npt.NDArray[np.float64]
 MODELS = ("pinhole", "k1", "k1k2", "k1k2_pp", "affine", "sip2", "sip3")

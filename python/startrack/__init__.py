@@ -42,7 +42,8 @@ from startrack._core import (
 from startrack.camera import CameraDescription, camera_to_toml, default_camera, load_camera, save_camera
 from startrack.catalog import DEFAULT_CATALOG_PATH, build_catalog, load_catalog, write_catalog
 from startrack.sensor import SensorDescription, default_sensor, load_sensor
-from startrack.solve import default_solver, load_index, solve_centroids, solve_image
+from startrack.ranges import default_solver, load_index
+from startrack.solve import solve_centroids, solve_image
 from startrack.simulate import FrameSimulator, FrameTruth, SimulatedFrame, simulate_frame
 from startrack.errors import (
     AttitudeError,

@@ -268,6 +268,17 @@ def _real(v: Any, fail: Any) -> float:
     return float(v)
 
 
+def as_camera(camera: Any) -> Camera | None:
+    """``camera`` as the core's :class:`Camera`: a Camera itself, a :class:`CameraDescription`'s, or None;
+    InvalidParameterError for anything else."""
+    if camera is None or isinstance(camera, Camera):
+        return camera
+    cam = getattr(camera, "camera", None)  # a CameraDescription
+    if isinstance(cam, Camera):
+        return cam
+    raise InvalidParameterError(f"camera must be a Camera or a CameraDescription, got {type(camera).__name__}")
+
+
 def load_camera(path: str | PathLike[str]) -> CameraDescription:
     """Reads a camera description file (TOML; format in the module docstring and ``docs/camera.md``).
 

@@ -21,7 +21,7 @@ declination"); and the errors against the simulated truth (the unrefracted attit
 Caveats
 -------
 Acquisition is lost-in-space by default (``acquisition="lost_in_space"``: full-frame detection and the pattern
-solver, with the cached pattern index of :func:`startrack.solve.load_index`; no prior). ``acquisition="prior"``
+solver, with the cached pattern index of :func:`startrack.ranges.load_index`; no prior). ``acquisition="prior"``
 uses the stand-in acquirer instead (full-frame detection matched around a coarse prior: the first frame's truth
 turned by ``prior_error_deg``). No seeing is simulated (the paper's ~1 arcsec random error on the ground). The ``zenith`` truth is the attitude
 that maps the catalog onto the *unrefracted* apparent directions (QUEST on every star in the field), so it
@@ -453,9 +453,9 @@ def make_tracker(catalog: Catalog | None, camera: Camera, gain_e_per_dn: float |
     """A :class:`~startrack._core.Tracker` acquiring lost-in-space (default) or around ``prior_q_xyzw``.
 
     ``catalog`` None: the catalog ``solve`` would search a frame of the camera's FOV with (the deeper one for
-    fields narrower than 10 deg, :func:`startrack.solve.acquisition_search`); lost-in-space acquisition uses the
+    fields narrower than 10 deg, :func:`startrack.ranges.acquisition_search`); lost-in-space acquisition uses the
     index of that FOV's search range."""
-    from startrack.solve import acquisition_search, catalog_for_fov
+    from startrack.ranges import acquisition_search, catalog_for_fov
 
     if acquisition == "lost_in_space":
         cat, index = acquisition_search(camera, catalog)

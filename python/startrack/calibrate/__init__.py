@@ -206,7 +206,7 @@ def calibrate(frames: Any, camera: Any = None, *, free: tuple[str, ...] | None =
     fit = fit_camera([s.observations for s in solved], start.camera, **opts)  # type: ignore[arg-type]
     if rematch:
         from startrack.calibrate.frames import rematch as rematch_frame
-        from startrack.solve import catalog_at, deep_catalog
+        from startrack.ranges import catalog_at, deep_catalog
 
         cat = deep_catalog(epoch_jyear) if rematch_mag_limit_v is None else catalog_at(rematch_mag_limit_v,
                                                                                         epoch_jyear)

@@ -2,7 +2,7 @@
 
 The solver's matches (``result.match_centroid_index`` into ``ImageSolution.xy_px``, ``result.match_hip``) give
 each frame's measured centroids and catalog stars; the catalog directions are looked up by HIP in the V <= 9
-catalog (:func:`startrack.solve.deep_catalog`, which holds every star any search range uses) at the epoch asked.
+catalog (:func:`startrack.ranges.deep_catalog`, which holds every star any search range uses) at the epoch asked.
 """
 
 from __future__ import annotations
@@ -16,12 +16,14 @@ import numpy as np
 
 from startrack._core import Camera, Catalog, InvalidParameterError
 from startrack.calibrate.fit import FrameObservations
-from startrack.solve import ImageSolution, deep_catalog, solve_image
+from startrack.ranges import deep_catalog
+from startrack.solution import ImageSolution
+from startrack.solve import solve_image
 
 
 @dataclass(frozen=True, eq=False)
 class SolvedFrame:
-    """A frame as identified: its name, size, the :class:`~startrack.solve.ImageSolution` and the matched stars."""
+    """A frame as identified: its name, size, the :class:`~startrack.solution.ImageSolution` and the matched stars."""
 
     name: str
     width_px: int

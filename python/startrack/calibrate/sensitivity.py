@@ -97,7 +97,8 @@ def simulate_fields(desc, n_frames: int, seed: int = 0) -> StarFields:  # type: 
     with the true camera (:func:`startrack.solve.solve_image`), and keeps the solved ones' matched stars."""
     from startrack.calibrate.frames import observations_from_solution
     from startrack.simulate import FrameSimulator
-    from startrack.solve import deep_catalog, solve_image
+    from startrack.ranges import deep_catalog
+    from startrack.solve import solve_image
 
     fs = FrameSimulator(desc)
     rng = np.random.default_rng(seed)

@@ -28,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
     from startrack.camera import default_camera
     from startrack.sensor import sensor_from_camera
     from startrack.simulate import simulate_frame
-    from startrack.solve import format_probability, solve_image
+    from startrack.solution import format_probability
+    from startrack.solve import solve_image
 
     if args.seed is not None and not 0 <= args.seed < 2**63:  # numpy's and the simulator's seeds
         from startrack.errors import UsageError

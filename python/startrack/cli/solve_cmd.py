@@ -33,7 +33,8 @@ from typing import Any
 
 from startrack.cli.detect_options import add_detect_options, detect_options_from
 from startrack.cli.sensor_options import add_sensor_options, camera_from, gain_from
-from startrack.solve import DEFAULT_MAX_CENTROIDS, format_probability
+from startrack.solution import format_probability
+from startrack.solve import DEFAULT_MAX_CENTROIDS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -144,7 +145,7 @@ def _text(name: str, d: dict[str, Any]) -> str:
 def _hint_from_args(args: argparse.Namespace) -> tuple[float, float, float] | None:
     """The one sky hint of ``--ra-deg --dec-deg --radius-deg`` (all three or none), validated."""
     from startrack.errors import UsageError
-    from startrack.solve import check_sky_hint
+    from startrack.hints import check_sky_hint
 
     names = ("--ra-deg", "--dec-deg", "--radius-deg")
     values = (args.ra_deg, args.dec_deg, args.radius_deg)
@@ -165,7 +166,7 @@ def read_hints_csv(path: Path, inputs: list[Path]) -> dict[Path, tuple[float, fl
     UsageError naming the file, the line and the column for a bad row, or a row that matches no input."""
     from startrack.cli.batch import real_path
     from startrack.errors import InvalidParameterError, UsageError
-    from startrack.solve import check_sky_hint
+    from startrack.hints import check_sky_hint
 
     if not path.is_file():
         raise UsageError(f"--hints {path}: no such file")
@@ -375,17 +376,13 @@ def solve_one(job: Job) -> dict[str, Any]:
 def _solve_one(job: Job) -> dict[str, Any]:
     from startrack.cli.batch import claim, write_corr
     from startrack.schema import envelope
-    from startrack.solve import (
-        SkyHint,
-        read_centroids_csv,
-        read_image,
-        result_to_dict,
-        save_overlay,
-        solve_centroids,
-        solve_image,
-        solver_for_catalog,
-        wcs_header,
-    )
+    from startrack.centroids import read_centroids_csv
+    from startrack.hints import SkyHint
+    from startrack.overlay import save_overlay
+    from startrack.ranges import solver_for_catalog
+    from startrack.solution import result_to_dict
+    from startrack.solve import read_image, solve_centroids, solve_image
+    from startrack.wcs import wcs_header
 
     kind, path, outputs, opts, hint_values = job
     messages: list[str] = []
@@ -413,7 +410,7 @@ def _solve_one(job: Job) -> dict[str, Any]:
         if catalog is not None:
             solver = solver_for_catalog(catalog)
         elif opts["epoch"] is not None:
-            from startrack.solve import default_solver
+            from startrack.ranges import default_solver
 
             solver = default_solver(epoch_jyear=opts["epoch"])
         res = solve_centroids(cl.xy_px[:n], camera=camera, width_px=w, height_px=h, fov_deg=opts["fov_deg"],
@@ -452,7 +449,8 @@ def _solve_one(job: Job) -> dict[str, Any]:
 def _searched(camera: Any, opts: dict[str, Any], hint: Any, sol: Any) -> dict[str, Any]:
     """What the solve searched: the FOV range(s) (deg across the width), the sky and the catalog, and how to widen
     the search."""
-    from startrack.solve import SEARCH_RANGES_DEG, fov_from_scale
+    from startrack.hints import fov_from_scale
+    from startrack.ranges import SEARCH_RANGES_DEG
 
     widen: list[str] = []
     if camera is not None:
@@ -492,6 +490,6 @@ def _corr_catalogs(opts: dict[str, Any]) -> list[Any]:
         from startrack.catalog import load_catalog
 
         return [load_catalog(opts["catalog"])]
-    from startrack.solve import deep_catalog
+    from startrack.ranges import deep_catalog
 
     return [deep_catalog(opts["epoch"])]

@@ -20,7 +20,7 @@ _STATE: dict[str, Any] = {}
 
 
 def solver() -> Any:
-    from startrack.solve import default_solver
+    from startrack.ranges import default_solver
 
     return default_solver()
 
@@ -28,7 +28,7 @@ def solver() -> Any:
 def catalog(deep: bool = False) -> Any:
     """The shipped catalog, or (``deep``) the V <= 9 one the solver uses for narrow fields."""
     from startrack.catalog import load_catalog
-    from startrack.solve import deep_catalog
+    from startrack.ranges import deep_catalog
 
     key = "deep_catalog" if deep else "catalog"
     if key not in _STATE:
