@@ -6,8 +6,9 @@ reads ``[optics] aperture_diameter_mm / passband_nm / transmission`` and the sec
 ``[exposure]`` and ``[design]`` into one frozen, validated :class:`SensorDescription`. From it come
 
 - the simulator's :class:`startrack._core.SensorParams` (:meth:`SensorDescription.sensor_params`), and
-- the design calculator's :class:`startrack.design.SensorDesign` (:meth:`SensorDescription.sensor_design`;
-  :func:`startrack.design.sensor_design_from_toml` is this parser too),
+- the design calculator's :class:`startrack.design.SensorDesign` (:meth:`startrack.design.SensorDesign.from_sensor`;
+  :func:`startrack.design.sensor_design_from_toml` is this parser too; the design package imports this module,
+  never the reverse),
 
 so the two can never disagree about a sensor.
 
@@ -36,7 +37,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from startrack._core import SensorParams, SimulationError
 from startrack.camera import CameraDescription, default_camera, description_from_dict, load_camera
@@ -44,9 +45,6 @@ from startrack.errors import InvalidParameterError
 from startrack.radiometry import stars as _stars
 from startrack.radiometry.passband import Passband
 from startrack.radiometry.qe import DEFAULT_QE_TABLE, QECurve, available_qe_tables, load_qe
-
-if TYPE_CHECKING:
-    from startrack.design.budget import SensorDesign
 
 __all__ = [
     "DESIGN_KEYS",
@@ -251,40 +249,6 @@ class SensorDescription:
             kw["cosmic_rate_per_cm2_s"] = 0.0
             kw["cosmic_hits_per_frame"] = 0.0
         return SensorParams(**kw)
-
-    def sensor_design(self, **overrides: Any) -> SensorDesign:
-        """The design calculator's :class:`~startrack.design.SensorDesign` of this sensor (``overrides``: its
-        field names, e.g. ``exposure_s=0.2``, win over the description)."""
-        from startrack.design.budget import SensorDesign
-
-        kw: dict[str, Any] = {
-            "fov_deg": None,
-            "focal_length_mm": self.focal_length_px * self.pixel_pitch_um * 1e-3,
-            "pixels_x": self.width_px,
-            "pixels_y": self.height_px,
-            "pixel_pitch_um": self.pixel_pitch_um,
-            "aperture_diameter_mm": self.aperture_diameter_mm,
-            "exposure_s": self.exposure_s,
-            "passband_lo_nm": self.passband_lo_nm,
-            "passband_hi_nm": self.passband_hi_nm,
-            "transmission": self.transmission,
-            "qe_table": self.qe_table,
-            "read_noise_e": self.read_noise_e,
-            "dark_current_e_per_s": self.dark_current_e_per_s,
-            "dsnu_e_per_s": self.dsnu_e_per_s,
-            "psf_sigma_px": self.psf_sigma_px,
-            "full_well_e": self.full_well_e,
-            "gain_e_per_dn": self.gain_e_per_dn,
-            "adc_bits": self.adc_bits,
-            "sky_e_per_px_per_s": self.sky_e_per_px_s,
-            "k_sigma": self.k_sigma,
-            "star_temperature_k": self.star_temperature_k,
-            "flux_standard": self.flux_standard,
-        }
-        if overrides.get("fov_deg") is not None:
-            kw["focal_length_mm"] = None
-        kw.update(overrides)
-        return SensorDesign(**kw)
 
     # ---- radiometry -------------------------------------------------------------------------------------------
     def passband(self) -> Passband:

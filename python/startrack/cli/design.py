@@ -85,7 +85,7 @@ def _sensor(args: argparse.Namespace) -> tuple[Any, Any]:
 
         desc = load_camera(args.camera)
         sensor = load_sensor(args.camera)
-    design = sensor.sensor_design(**overrides)
+    design = SensorDesign.from_sensor(sensor, **overrides)
     geometry = {"fov_deg", "focal_length_mm", "pixels_x", "pixels_y", "pixel_pitch_um"}
     return design, (None if geometry & set(overrides) else desc.camera)
 

@@ -45,6 +45,7 @@ from startrack.radiometry._checks import (
 )
 from startrack.radiometry.passband import Passband
 from startrack.radiometry.qe import DEFAULT_QE_TABLE, load_qe
+from startrack.sensor import SensorDescription, sensor_from_dict
 
 from . import nea, star_counts, threshold
 from .centroid import MAX_PSF_SIGMA_PX, centroid_crlb_px
@@ -188,6 +189,39 @@ class SensorDesign:
         """The optics :class:`~startrack.radiometry.passband.Passband`."""
         return Passband(lo_nm=self.passband_lo_nm, hi_nm=self.passband_hi_nm, transmission=self.transmission)
 
+    @classmethod
+    def from_sensor(cls, sensor: SensorDescription, **overrides: Any) -> SensorDesign:
+        """The design calculator's :class:`SensorDesign` of a :class:`~startrack.sensor.SensorDescription`
+        (``overrides``: field names of :class:`SensorDesign`, e.g. ``exposure_s=0.2``, win over the description)."""
+        kw: dict[str, Any] = {
+            "fov_deg": None,
+            "focal_length_mm": sensor.focal_length_px * sensor.pixel_pitch_um * 1e-3,
+            "pixels_x": sensor.width_px,
+            "pixels_y": sensor.height_px,
+            "pixel_pitch_um": sensor.pixel_pitch_um,
+            "aperture_diameter_mm": sensor.aperture_diameter_mm,
+            "exposure_s": sensor.exposure_s,
+            "passband_lo_nm": sensor.passband_lo_nm,
+            "passband_hi_nm": sensor.passband_hi_nm,
+            "transmission": sensor.transmission,
+            "qe_table": sensor.qe_table,
+            "read_noise_e": sensor.read_noise_e,
+            "dark_current_e_per_s": sensor.dark_current_e_per_s,
+            "dsnu_e_per_s": sensor.dsnu_e_per_s,
+            "psf_sigma_px": sensor.psf_sigma_px,
+            "full_well_e": sensor.full_well_e,
+            "gain_e_per_dn": sensor.gain_e_per_dn,
+            "adc_bits": sensor.adc_bits,
+            "sky_e_per_px_per_s": sensor.sky_e_per_px_s,
+            "k_sigma": sensor.k_sigma,
+            "star_temperature_k": sensor.star_temperature_k,
+            "flux_standard": sensor.flux_standard,
+        }
+        if overrides.get("fov_deg") is not None:
+            kw["focal_length_mm"] = None
+        kw.update(overrides)
+        return cls(**kw)
+
 
 def sensor_design_from_toml(doc: Mapping[str, Any], source: str | None = None, **overrides: Any) -> SensorDesign:
     """A :class:`SensorDesign` from a parsed camera TOML document (``tomllib.load`` of a camera file), plus
@@ -195,12 +229,9 @@ def sensor_design_from_toml(doc: Mapping[str, Any], source: str | None = None, *
 
     The document is parsed by :func:`startrack.sensor.sensor_from_dict` (the one parser of ``[sensor]``,
     ``[optics]``, ``[detector]``, ``[exposure]`` and ``[design]``, shared with ``startrack simulate``; format in
-    ``docs/camera.md``), then :meth:`startrack.sensor.SensorDescription.sensor_design`. ``source`` names the
-    document in messages.
+    ``docs/camera.md``), then :meth:`SensorDesign.from_sensor`. ``source`` names the document in messages.
     """
-    from startrack.sensor import sensor_from_dict
-
-    return sensor_from_dict(doc, source=source).sensor_design(**overrides)
+    return SensorDesign.from_sensor(sensor_from_dict(doc, source=source), **overrides)
 
 
 @dataclass(frozen=True)
