@@ -809,7 +809,9 @@ def cli_cases(f: Files) -> list[CliCase]:
         exp = None if name in may_accept else "error"
         geometry_exp = None if name in sensor_only else exp
         # simulate and design read every section; detect (camera + gain) and stars (camera) a third each.
-        add("toml", ["simulate", "--random", "--camera", t, "-o", fresh("s.npy")], expect=exp)
+        # sensor_long: 80 Mpx, the simulator's ~30 bytes per pixel pass 2 GB (open, a Rust fix): full suite only.
+        add("toml", ["simulate", "--random", "--camera", t, "-o", fresh("s.npy")], expect=exp,
+            heavy=name == "sensor_long.toml")
         add("toml", ["design", "--no-catalog", "--camera", t], expect=exp)
         if k % 3 == 0:
             add("toml", ["detect", f["valid.png"], "--camera", t],
@@ -1234,7 +1236,8 @@ def api_cases(f: Files) -> list[ApiCase]:
         add("api-camera-toml", f"load_sensor({name!r})", lambda p=p: load_sensor(p), (p.name,), None)
         add("api-camera-toml", f"simulate_frame({name!r}, q, seed=0)",
             lambda p=p: startrack.simulate_frame(p, startrack.quaternion_from_pointing(10, 20, 0), seed=0),
-            (p.name, "width_px * height_px", "cosmic hits", "psf_sigma_px", "smear"), None)
+            (p.name, "width_px * height_px", "cosmic hits", "psf_sigma_px", "smear"), None,
+            heavy=name == "sensor_long.toml")
     for doc, names in (({"sensor": {"width_px": 10, "height_px": 10}, "optics": {"focal_length_px": NAN}},
                         ("focal",)),
                        ({"sensor": [], "optics": {}}, ("sensor",)), ({}, ("sensor",)), ({"sensor": None}, ("sensor",)),
@@ -1784,6 +1787,8 @@ def summarise(results: list[dict[str, Any]], clean: tuple[str, ...], wall_s: flo
         "max_peak_rss_mb": peak["maxrss_mb"] if peak else None,
         "max_peak_rss_case": (peak.get("argv") or peak.get("call")) if peak else None,
         "slowest": [{"id": r["id"], "wall_s": r["wall_s"], "what": r.get("argv") or r.get("call")} for r in slow],
+        "largest_rss": [{"id": r["id"], "maxrss_mb": r["maxrss_mb"], "what": r.get("argv") or r.get("call")}
+                        for r in sorted(results, key=lambda r: -(r["maxrss_mb"] or 0))[:5]],
         "wall_s": round(wall_s, 1),
     }
 
