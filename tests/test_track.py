@@ -15,7 +15,7 @@ from startrack.errors import InvalidParameterError, ShapeError
 from startrack.sequences import SIDEREAL_DEG_S, SeriesParams, run_series
 from startrack.simulate import FrameSimulator
 
-ARCSEC = 1 / 3600.0
+ARCSEC_DEG = 1 / 3600.0  # one arcsecond in degrees (the other test modules' ARCSEC is in radians)
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def test_tracker_acquires_tracks_and_never_reports_a_lens_cap_frame(fs: FrameSim
         r = tr.step(img, 0.1 * k)
         states.append(r.state)
         if r.valid:
-            assert _angle_deg(r.quaternion_xyzw, q) < 30 * ARCSEC
+            assert _angle_deg(r.quaternion_xyzw, q) < 30 * ARCSEC_DEG
             assert r.n_matched >= 4
             assert np.all(np.isfinite(r.covariance_cam_rad2))
         else:
@@ -139,7 +139,7 @@ def test_lost_in_space_tracker_needs_no_prior_and_reacquires_after_a_jump(fs: Fr
         r = tr.step(fs.render(q, seed=100 + k).image, 0.1 * k)
         states.append(r.state)
         if r.valid:
-            assert _angle_deg(r.quaternion_xyzw, q) < 30 * ARCSEC
+            assert _angle_deg(r.quaternion_xyzw, q) < 30 * ARCSEC_DEG
     assert states[0] == "acquired" and states[1:4] == ["tracking"] * 3
     assert states[4] != "tracking" and "acquired" in states[4:7], states
     assert states[-1] == "tracking"

@@ -246,6 +246,36 @@ def quaternion_from_pointing(ra_deg: float, dec_deg: float, roll_deg: float) -> 
 def pointing_from_quaternion(q_xyzw: npt.ArrayLike) -> Pointing:
     """Boresight RA/Dec and roll, degrees, of the attitude cam_from_icrs (x, y, z, w)."""
 
+# ---- small formulas shared with the Python package (crates/startrack-py/src/geometry.rs) -----------------------
+def ra_dec_deg_from_vectors(
+    v_icrs: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """ICRS directions (N, 3) -> (RA in [0, 360), Dec), degrees, each (N,)."""
+
+def vectors_from_ra_dec_deg(ra_deg: npt.NDArray[np.float64], dec_deg: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """RA and Dec, degrees, each (N,) -> ICRS unit vectors (N, 3)."""
+
+def angle_between_deg(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Angles between the rows of a and b (each (N, 3)), degrees (N,), by atan2(|a x b|, a . b)."""
+
+def north_east_icrs_deg(ra_deg: float, dec_deg: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Local north and east unit vectors (ICRS, each (3,)) at (RA, Dec), degrees."""
+
+def fibonacci_sphere_vectors(n: int) -> npt.NDArray[np.float64]:
+    """n nearly uniform unit vectors (n, 3): the Fibonacci lattice of the pattern index."""
+
+def rotation_matrix_from_rotation_vector(rotvec: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The rotation matrix (3, 3) of a rotation vector (3,), rad."""
+
+def focal_length_px_from_fov(fov_rad: float, extent_px: float) -> float:
+    """Pinhole focal length, pixels, whose full field across extent_px pixels is fov_rad."""
+
+def fov_from_focal_length_px(focal_length_px: float, extent_px: float) -> float:
+    """Pinhole full field, rad, across extent_px pixels."""
+
+def psf_pixel_fraction_1d(phase: npt.NDArray[np.float64], sigma_px: float) -> npt.NDArray[np.float64]:
+    """Fraction of a 1-D Gaussian (width sigma_px, centred at each phase from the pixel's left edge) in [0, 1]."""
+
 # ---- simulator ------------------------------------------------------------------------------------------------
 
 class SimulationError(StartrackError): ...

@@ -322,13 +322,10 @@ def _boresight(ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike) -> npt.NDArray[np.
 
 
 def _rot_from_rotvec(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """Rotation matrix of a rotation vector (rad), Rodrigues."""
-    th = float(np.linalg.norm(v))
-    if th < 1e-300:
-        return np.eye(3)
-    k = v / th
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(th) * kx + (1 - math.cos(th)) * kx @ kx
+    """Rotation matrix of a rotation vector (rad), the core's (:func:`startrack._core.rotation_matrix_from_rotation_vector`)."""
+    from startrack._core import rotation_matrix_from_rotation_vector
+
+    return rotation_matrix_from_rotation_vector(np.ascontiguousarray(v, dtype=np.float64))
 
 
 def _quat_from_matrix(m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:

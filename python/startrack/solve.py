@@ -255,7 +255,9 @@ def solve_image(
         raise InvalidParameterError(f"invalid image of {data.shape[1]} x {data.shape[0]} pixels: at most "
                                     f"{MAX_FRAME_PX} pixels (100 Mpx) are accepted")
     if data.ndim == 3 and data.shape[2] in (3, 4):  # RGB(A), channels last; alpha is not light
-        data = data[..., :3].mean(axis=2)
+        from startrack.io.images import to_grey
+
+        data = to_grey(data)  # the image reader's luma, so that an array solves as its file does
     if data.ndim != 2:
         raise InvalidParameterError(f"invalid image shape {data.shape}: must be (rows, columns), or (rows, columns, "
                                     "3 or 4) for RGB(A)")

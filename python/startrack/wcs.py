@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from startrack._core import Camera, SolveResult
+from startrack._core import Camera, SolveResult, north_east_icrs_deg
 from startrack.camera import as_camera
 from startrack.errors import UsageError
 
@@ -66,9 +66,7 @@ def wcs_header(result: SolveResult, width_px: int, height_px: int, camera: Any =
         cam = solved_camera(result, width_px, height_px)
     cx, cy = cam.principal_point_px
     rot = Rotation.from_quat(q)  # cam_from_icrs
-    a, d = np.radians(ra), np.radians(dec)
-    east = np.array([-np.sin(a), np.cos(a), 0.0])
-    north = np.array([-np.sin(d) * np.cos(a), -np.sin(d) * np.sin(a), np.cos(d)])
+    north, east = north_east_icrs_deg(float(ra), float(dec))
     e_cam, n_cam = rot.apply(east), rot.apply(north)
     scale = np.degrees(1.0) / f
     cd = np.array([[scale * e_cam[0], scale * e_cam[1]], [scale * n_cam[0], scale * n_cam[1]]])

@@ -13,6 +13,7 @@ mod catalog;
 mod convert;
 mod detect;
 mod errors;
+mod geometry;
 mod identify;
 mod sim;
 mod track;
@@ -26,6 +27,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     camera::register(m)?;
     catalog::register(m)?;
     attitude::register(m)?;
+    geometry::register(m)?;
     sim::register(m)?;
     detect::register(m)?;
     identify::register(m)?;

@@ -28,7 +28,10 @@ WORST_LISTED = 20
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
-    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(np.dot(a, b)))
+    """The angle between two directions, rad (the core's atan2 form, :func:`startrack.catalog.angle_between_deg`)."""
+    from startrack.catalog import angle_between_deg
+
+    return math.radians(float(angle_between_deg(a, b)))
 
 
 def attitude_errors(q_true_xyzw: Sequence[float] | np.ndarray, q_solved_xyzw: Sequence[float] | np.ndarray,

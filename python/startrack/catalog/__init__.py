@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from startrack import _core
 from startrack._core import Catalog, FieldStars
 from startrack.catalog.compile import (
     DEFAULT_EPOCH_JYEAR,
@@ -49,24 +50,23 @@ def load_catalog(path: str | os.PathLike[str] | None = None) -> Catalog:
 
 def ra_dec_deg(v_icrs: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """ICRS directions (shape (N, 3), any length) -> right ascension in [0, 360) and declination, degrees (N,)."""
-    v = np.asarray(v_icrs, dtype=np.float64).reshape(-1, 3)
-    ra = np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360.0
-    dec = np.degrees(np.arctan2(v[:, 2], np.hypot(v[:, 0], v[:, 1])))
-    return ra, dec
+    return _core.ra_dec_deg_from_vectors(np.ascontiguousarray(v_icrs, dtype=np.float64).reshape(-1, 3))
 
 
 def v_icrs_from_ra_dec_deg(ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Right ascension and declination, degrees (any matching shapes) -> ICRS unit vectors, shape (..., 3); the
     inverse of :func:`ra_dec_deg`."""
-    ra, dec = np.radians(ra_deg), np.radians(dec_deg)
-    return np.stack([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)], axis=-1)
+    ra, dec = np.broadcast_arrays(np.asarray(ra_deg, dtype=np.float64), np.asarray(dec_deg, dtype=np.float64))
+    v = _core.vectors_from_ra_dec_deg(np.ascontiguousarray(ra.ravel()), np.ascontiguousarray(dec.ravel()))
+    return v.reshape(*ra.shape, 3)
 
 
 def angle_between_deg(a: npt.ArrayLike, b: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """The angle between directions ``a`` and ``b`` (shape (..., 3), any length), degrees, by
     ``atan2(|a x b|, a . b)`` (``docs/conventions.md``: ``acos`` loses arcseconds)."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    out = _core.angle_between_deg(np.ascontiguousarray(a.reshape(-1, 3)), np.ascontiguousarray(b.reshape(-1, 3)))
+    return out.reshape(a.shape[:-1])[()]
 
 
 __all__ = [

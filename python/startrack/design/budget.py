@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from startrack._core import focal_length_px_from_fov, fov_from_focal_length_px
 from startrack.radiometry import stars as _stars
 from startrack.radiometry._checks import (
     invalid,
@@ -173,17 +174,17 @@ class SensorDesign:
         """Focal length in pixels."""
         if self.focal_length_mm is not None:
             return float(self.focal_length_mm) * 1e3 / float(self.pixel_pitch_um)
-        return (self.pixels_x / 2.0) / math.tan(math.radians(float(self.fov_deg)) / 2.0)  # type: ignore[arg-type]
+        return focal_length_px_from_fov(math.radians(float(self.fov_deg)), float(self.pixels_x))  # type: ignore[arg-type]
 
     @property
     def fov_x_rad(self) -> float:
         """FOV across the columns, rad."""
-        return 2.0 * math.atan(self.pixels_x / 2.0 / self.focal_length_px)
+        return fov_from_focal_length_px(self.focal_length_px, float(self.pixels_x))
 
     @property
     def fov_y_rad(self) -> float:
         """FOV across the rows, rad."""
-        return 2.0 * math.atan(self.rows / 2.0 / self.focal_length_px)
+        return fov_from_focal_length_px(self.focal_length_px, float(self.rows))
 
     def passband(self) -> Passband:
         """The optics :class:`~startrack.radiometry.passband.Passband`."""

@@ -78,13 +78,11 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     """``n`` nearly uniform unit vectors on the sphere (golden-spiral grid), shape ``(n, 3)``.
 
     Point ``i`` has ``z = 1 - (2 i + 1) / n`` and longitude ``i * pi (3 - sqrt 5)``; each represents ``4 pi / n`` sr.
+    The core's lattice (the pattern index's field centres), :func:`startrack._core.fibonacci_sphere_vectors`.
     """
-    m = require_int_in_range("n", n, 1, 10**8)
-    i = np.arange(m, dtype=np.float64)
-    z = 1.0 - (2.0 * i + 1.0) / m
-    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
-    phi = i * math.pi * (3.0 - math.sqrt(5.0))
-    return np.column_stack((r * np.cos(phi), r * np.sin(phi), z))
+    from startrack._core import fibonacci_sphere_vectors
+
+    return fibonacci_sphere_vectors(require_int_in_range("n", n, 1, 10**8))
 
 
 @dataclass(frozen=True, eq=False)

@@ -161,8 +161,11 @@ def threshold_from_noise(noise: BackgroundNoise, k_sigma: float = DEFAULT_K_SIGM
 
 
 def _pixel_fraction_1d(u: np.ndarray, s: float) -> np.ndarray:
-    r = math.sqrt(2.0) * s
-    return 0.5 * (erf((1.0 - u) / r) + erf(u / r))
+    """The core's Gaussian pixel fraction (:func:`startrack._core.psf_pixel_fraction_1d`) at phases ``u``."""
+    from startrack._core import psf_pixel_fraction_1d
+
+    u = np.asarray(u, dtype=np.float64)
+    return psf_pixel_fraction_1d(np.ascontiguousarray(u.ravel()), float(s)).reshape(u.shape)
 
 
 def pixel_fraction(psf_sigma_px: float, phase_x: npt.ArrayLike = 0.5, phase_y: npt.ArrayLike = 0.5) -> np.ndarray:

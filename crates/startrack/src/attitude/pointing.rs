@@ -32,7 +32,7 @@ pub fn canonical(q: UnitQuaternion<f64>) -> UnitQuaternion<f64> {
 }
 
 /// Local north and east unit vectors (ICRS) at a direction given by RA/Dec, radians.
-fn north_east_icrs(ra_rad: f64, dec_rad: f64) -> (Vector3<f64>, Vector3<f64>) {
+pub fn north_east_icrs(ra_rad: f64, dec_rad: f64) -> (Vector3<f64>, Vector3<f64>) {
     let (sr, cr) = ra_rad.sin_cos();
     let (sd, cd) = dec_rad.sin_cos();
     (Vector3::new(-sd * cr, -sd * sr, cd), Vector3::new(-sr, cr, 0.0))

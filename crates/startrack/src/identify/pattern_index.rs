@@ -210,7 +210,7 @@ pub struct PatternIndex {
 }
 
 /// Points spread evenly over the sphere (Fibonacci lattice).
-fn fibonacci_sphere(n: usize) -> impl Iterator<Item = Vector3<f64>> {
+pub fn fibonacci_sphere(n: usize) -> impl Iterator<Item = Vector3<f64>> {
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     (0..n).map(move |i| {
         let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;

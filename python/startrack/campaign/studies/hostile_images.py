@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from startrack._core import focal_length_px_from_fov
 from startrack.campaign import seeds
 from startrack.campaign.studies import common
 
@@ -74,7 +75,7 @@ def make_image_trial(seed: int) -> dict[str, Any]:
     sen = _image_sensor_params()
     w, h = sen.width_px, sen.height_px
     fov = float(rng.uniform(10.0, 20.0))
-    f_px = (w / 2) / math.tan(math.radians(fov) / 2)
+    f_px = focal_length_px_from_fov(math.radians(fov), float(w))
     cam = Camera(w, h, f_px)
     q = Rotation.random(random_state=rng).as_quat()
     optics = ("unknown", "estimated", "known")[int(rng.integers(3))]
