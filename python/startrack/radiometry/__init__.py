@@ -12,6 +12,7 @@ from .stars import (
     DEFAULT_FLUX_STANDARD,
     FLUX_STANDARDS,
     G2_TEMPERATURE_K,
+    INFLUX_STAGES,
     SPECTRAL_CLASS_TEMPERATURE_K,
     FluxStandard,
     aperture_area_mm2,
@@ -20,14 +21,15 @@ from .stars import (
     liebe_chain_total_w_mm2,
     photoelectron_rate_per_mm2,
     photoelectrons,
+    spectral_influx,
     temperature_from_b_v,
     temperature_from_spectral_class,
 )
 
 __all__ = [
-    "DEFAULT_FLUX_STANDARD", "DEFAULT_QE_TABLE", "FLUX_STANDARDS", "G2_TEMPERATURE_K",
+    "DEFAULT_FLUX_STANDARD", "DEFAULT_QE_TABLE", "FLUX_STANDARDS", "G2_TEMPERATURE_K", "INFLUX_STAGES",
     "SPECTRAL_CLASS_TEMPERATURE_K", "FluxStandard", "Passband", "QECurve", "aperture_area_mm2",
     "available_qe_tables", "band_rate_per_mm2_v0", "flux_standard", "liebe_chain_total_w_mm2", "load_qe",
     "parse_qe_table", "photoelectron_rate_per_mm2", "photoelectrons", "photon_energy_j",
-    "spectral_exitance_w_m2_m", "temperature_from_b_v", "temperature_from_spectral_class", "total_exitance_w_m2",
+    "spectral_exitance_w_m2_m", "spectral_influx", "temperature_from_b_v", "temperature_from_spectral_class", "total_exitance_w_m2",
 ]

@@ -220,20 +220,45 @@ def band_rate_per_mm2_v0(temperature_k: npt.ArrayLike, *, passband: Passband | N
         e- s^-1 mm^-2 (photons s^-1 mm^-2), same shape as ``temperature_k``.
     """
     pb = passband if passband is not None else Passband()
-    std = flux_standard(standard)
     t = np.asarray(temperature_k, dtype=np.float64)
     wl_nm = pb.grid_nm()
+    uniq, inverse = np.unique(t.ravel(), return_inverse=True)
+    stage = "focal_photons" if photons else "electrons"
+    per_m = spectral_influx(uniq[:, None], wl_nm[None, :], stage, passband=pb, qe=qe, standard=standard)
+    rate = np.trapezoid(per_m, wl_nm * 1e-9, axis=1) * 1e-6
+    return rate[inverse].reshape(t.shape)
+
+
+#: What :func:`spectral_influx` returns (the paper's Figs. 6, 7, 8 and 10).
+INFLUX_STAGES = ("sky_power", "focal_power", "focal_photons", "electrons")
+
+
+def spectral_influx(temperature_k: npt.ArrayLike, wavelength_nm: npt.ArrayLike, stage: str, *,
+                    passband: Passband | None = None, qe: QECurve | str | float | None = None,
+                    standard: str | FluxStandard = DEFAULT_FLUX_STANDARD) -> np.ndarray:
+    """The spectral influx of a V = 0 star of ``temperature_k`` per m^2 of aperture and per m of wavelength, at one
+    stage of the chain (paper Section III): ``"sky_power"`` W m^-2 m^-1 above the optics (Fig. 6), ``"focal_power"``
+    after the optics' passband (Fig. 7), ``"focal_photons"`` photons s^-1 m^-2 m^-1 (Fig. 8, power over ``h c /
+    lambda``), ``"electrons"`` photoelectrons s^-1 m^-2 m^-1 (Fig. 10, times the QE of Fig. 9).
+    ``temperature_k`` and ``wavelength_nm`` broadcast; defaults as :func:`band_rate_per_mm2_v0`.
+    """
+    if stage not in INFLUX_STAGES:
+        raise invalid("stage", repr(stage), f"one of {INFLUX_STAGES}")
+    t = np.asarray(temperature_k, dtype=np.float64)
+    wl_nm = np.asarray(wavelength_nm, dtype=np.float64)
     wl_m = wl_nm * 1e-9
+    e_lambda = flux_standard(standard).irradiance_scale(t) * spectral_exitance_w_m2_m(wl_m, t)
+    if stage == "sky_power":
+        return np.asarray(e_lambda)
+    pb = passband if passband is not None else Passband()
     response = pb.transmission_at(wl_nm)
-    if not photons:
+    if stage == "electrons":
         q = _resolve_qe(qe)
         response = response * (q(wl_nm) if isinstance(q, QECurve) else q)
-    uniq, inverse = np.unique(t.ravel(), return_inverse=True)
-    # photons s^-1 m^-2 m^-1 = E_lambda / (h c / lambda); per mm^2 = 1e-6 per m^2.
-    e_lambda = std.irradiance_scale(uniq)[:, None] * spectral_exitance_w_m2_m(wl_m[None, :], uniq[:, None])
-    integrand = e_lambda * wl_m[None, :] / (H_J_S * C_M_S) * response[None, :]
-    rate = np.trapezoid(integrand, wl_m, axis=1) * 1e-6
-    return rate[inverse].reshape(t.shape)
+    if stage == "focal_power":
+        return np.asarray(e_lambda * response)
+    # photons s^-1 m^-2 m^-1 = E_lambda / (h c / lambda).
+    return np.asarray(e_lambda * wl_m / (H_J_S * C_M_S) * response)
 
 
 def photoelectron_rate_per_mm2(mag_v: npt.ArrayLike, *, b_v: npt.ArrayLike | None = None,
