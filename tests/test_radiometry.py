@@ -236,3 +236,21 @@ def test_bad_passband():
         Passband(400, 1e20)  # its integration grid would not fit in memory (hostile suite)
     with pytest.raises(InvalidParameterError, match="flux_standard"):
         band_rate_per_mm2_v0(5800.0, standard="vega")
+
+
+def test_spectral_influx_stages_integrate_to_the_chain() -> None:
+    """Figs. 6-10: the paper's standard puts 2.96e-14 W/mm^2 in the whole black body of a V = 0 G2 star (Fig. 6);
+    the photon and photoelectron stages integrate to band_rate_per_mm2_v0; a bad stage is named."""
+    from startrack.errors import InvalidParameterError
+    from startrack.radiometry import G2_TEMPERATURE_K, band_rate_per_mm2_v0, spectral_influx
+
+    wl = np.linspace(50.0, 100000.0, 400001)
+    sky = np.trapezoid(spectral_influx(G2_TEMPERATURE_K, wl, "sky_power", standard="liebe2002"), wl * 1e-9) * 1e-6
+    assert abs(sky / 2.96e-14 - 1) < 2e-3
+    band = np.linspace(400.0, 800.0, 4001)
+    for stage, photons in (("focal_photons", True), ("electrons", False)):
+        got = np.trapezoid(spectral_influx(G2_TEMPERATURE_K, band, stage), band * 1e-9) * 1e-6
+        want = float(band_rate_per_mm2_v0(G2_TEMPERATURE_K, photons=photons))
+        assert abs(got / want - 1) < 1e-3, stage
+    with pytest.raises(InvalidParameterError, match="stage"):
+        spectral_influx(G2_TEMPERATURE_K, band, "photons")
