@@ -13,6 +13,9 @@
 //!    ROI moments, IWC, or the Gaussian fit; the background under the star is the median of the ROI border, as
 //!    robust as the paper's border mean but not pulled by one bright border pixel), then the stars are sorted by
 //!    flux and the `max_stars` brightest returned. A flux too large for the peak is rejected as `Diffuse`.
+//!    With the gain given, one PSF width is fitted for the frame on its brightest clean stars first
+//!    (`Detector::frame_psf_sigma`), and each star's sigma inflation is the chi-square of the better of its own
+//!    width and the frame's (`docs/detection.md`).
 //!
 //! More stars of the same frame ([`Detector::detect_more_into`], e.g. the image solver's crowded-frame retry) reuse
 //! steps 1-2 and every measurement of step 4: a candidate's rejection looks only at the kept candidates before
