@@ -25,12 +25,12 @@ fn same_length(a: (&str, usize), b: (&str, usize)) -> PyResult<()> {
     Err(ShapeError::new_err(format!("{} ({}) and {} ({}) differ in length", a.0, a.1, b.0, b.1)))
 }
 
+/// RA and Dec arrays, degrees, each (N,).
+type RaDecDeg<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// ICRS directions (N, 3), any length -> (RA in [0, 360), Dec), degrees, each (N,).
 #[pyfunction]
-fn ra_dec_deg_from_vectors<'py>(
-    py: Python<'py>,
-    v_icrs: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+fn ra_dec_deg_from_vectors<'py>(py: Python<'py>, v_icrs: PyReadonlyArray2<'py, f64>) -> PyResult<RaDecDeg<'py>> {
     let v = vectors_from_numpy("v_icrs", &v_icrs)?;
     let (ra, dec): (Vec<f64>, Vec<f64>) = v
         .iter()

@@ -443,7 +443,7 @@ struct ScanState {
 }
 
 /// The frame statistics of a [`Detections`] (everything but the lists and the per-candidate counts).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct FrameStats {
     background_dn: f64,
     sigma_dn: f64,
@@ -583,8 +583,7 @@ impl Detector {
         self.frame_psf = None;
         out.reset();
         let Some(scan) = self.scan_frame(frame, out) else { return };
-        self.scan =
-            Some(ScanState { width: frame.width(), height: frame.height(), frame_stats: FrameStats::of(out), ..scan });
+        self.scan = Some(scan);
         self.select_and_measure(frame, &scan, self.cfg.max_stars, out);
     }
 
@@ -678,7 +677,7 @@ impl Detector {
             sigma,
             local_sigma,
             blank_noise: stats.sigma_dn == 0.0,
-            frame_stats: FrameStats::default(),
+            frame_stats: FrameStats::of(out),
         })
     }
 

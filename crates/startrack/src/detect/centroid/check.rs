@@ -71,7 +71,7 @@ pub fn compare(stamp: &Stamp<'_>, noise: &NoiseModel, c: &Centroid, protect: Opt
         moment_sigma(stamp, c.background_dn, c.x_px, c.y_px)
     };
     let none = ModelCheck { chi2_red: f64::NAN, worst: None, worst_z: 0.0, chi2_pos: f64::NAN };
-    if !(s.is_finite() && c.x_px.is_finite() && c.y_px.is_finite()) || !stamp.is_valid() {
+    if !(s.is_finite() && c.x_px.is_finite() && c.y_px.is_finite() && stamp.is_valid()) {
         return none;
     }
     let (mut fx, mut fy) = ([0.0f64; MAX_STAMP_PX], [0.0f64; MAX_STAMP_PX]);
@@ -186,7 +186,7 @@ fn ls_amplitude(stamp: &Stamp<'_>, b: f64, fx: &[f64], fy: &[f64]) -> (f64, usiz
 pub fn fit_width(stamp: &Stamp<'_>, noise: &NoiseModel, x: f64, y: f64, s0: f64) -> Option<f64> {
     let (w, h) = (stamp.w, stamp.h);
     let hi = (w.min(h) as f64 / 3.0).max(0.3);
-    if !(x.is_finite() && y.is_finite() && s0.is_finite()) || !stamp.is_valid() {
+    if !(x.is_finite() && y.is_finite() && s0.is_finite() && stamp.is_valid()) {
         return None;
     }
     let (mut fx, mut fy) = ([0.0f64; MAX_STAMP_PX], [0.0f64; MAX_STAMP_PX]);
